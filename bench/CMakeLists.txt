@@ -1,0 +1,10 @@
+# Benchmark programs: print figures, never run as tests. See docs/benchmarks.md.
+get_filename_component(DTX_SHARED_DATA ${PROJECT_SOURCE_DIR}/../shared/data ABSOLUTE)
+file(GLOB _benches CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+foreach(b ${_benches})
+  get_filename_component(name ${b} NAME_WE)
+  add_executable(${name} ${b})
+  target_link_libraries(${name} PRIVATE dtx OpenMeshCore OpenMeshTools)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/src)
+  target_compile_definitions(${name} PRIVATE DTX_SHARED_DATA="${DTX_SHARED_DATA}")
+endforeach()

@@ -1,0 +1,103 @@
+#pragma once
+//! \file asset.h
+//! What the read stage produces: a scene graph with decoded primitives,
+//! skins and animations, in plain std/Eigen types. Static formats
+//! (OBJ/PLY/OFF/STL) become one node holding one mesh with one primitive.
+
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+namespace dtx {
+
+//! Opaque handle to the parsed source document (the glTF model), kept so the
+//! writer can carry materials, textures and other data through unchanged.
+struct GltfDocument;
+
+enum class Interpolation { Linear, Step, CubicSpline };
+enum class AnimPath { Translation, Rotation, Scale, Weights };
+
+struct MorphTarget {
+  std::string name;
+  Eigen::MatrixX3d position;  //!< #V by 3 displacement, or empty
+  Eigen::MatrixX3d normal;    //!< #V by 3 displacement, or empty
+  Eigen::MatrixX3d tangent;   //!< #V by 3 displacement (xyz), or empty
+};
+
+//! One glTF primitive, decoded (sparse, normalized, quantized and Draco data
+//! resolved), in the mesh's local space.
+struct Primitive {
+  Eigen::MatrixX3d position;   //!< #V by 3
+  Eigen::MatrixX3d normal;     //!< #V by 3 or empty
+  Eigen::MatrixX4d tangent;    //!< #V by 4 or empty
+  Eigen::MatrixX3i triangles;  //!< #F by 3; strips and fans converted to triangles
+  Eigen::MatrixXi joints;      //!< #V by 4k (all JOINTS_n sets side by side) or empty
+  Eigen::MatrixXd weights;     //!< #V by 4k, same shape as joints, rows sum to 1
+  std::vector<MorphTarget> targets;
+  std::vector<std::string> attributes;  //!< attribute names as stored ("POSITION", "TEXCOORD_0", ...)
+  int material = -1;
+  int mode = 4;        //!< glTF primitive mode as stored (4 = triangles)
+  bool draco = false;  //!< decoded from KHR_draco_mesh_compression
+};
+
+struct Mesh {
+  std::string name;
+  std::vector<Primitive> primitives;
+  std::vector<double> weights;            //!< default morph weights (mesh.weights), may be empty
+  std::vector<std::string> target_names;  //!< mesh.extras.targetNames when present
+};
+
+struct Node {
+  std::string name;
+  int parent = -1;
+  std::vector<int> children;
+  int mesh = -1;
+  int skin = -1;
+  Eigen::Vector3d translation = Eigen::Vector3d::Zero();
+  Eigen::Quaterniond rotation = Eigen::Quaterniond::Identity();
+  Eigen::Vector3d scale = Eigen::Vector3d::Ones();
+  std::optional<Eigen::Matrix4d> matrix;  //!< set when the node uses `matrix` instead of TRS
+  std::vector<double> weights;            //!< node.weights override, may be empty
+};
+
+struct Skin {
+  std::string name;
+  std::vector<int> joints;                           //!< node indices
+  std::vector<Eigen::Matrix4d> inverse_bind_matrices;  //!< one per joint (identity when absent)
+  int skeleton = -1;
+};
+
+struct Channel {
+  int node = -1;
+  AnimPath path = AnimPath::Translation;
+  Interpolation interpolation = Interpolation::Linear;
+  std::vector<double> input;  //!< key times, seconds, strictly increasing
+  //! One row per key (three per key for CUBICSPLINE: in-tangent, value,
+  //! out-tangent); columns: 3 (T, S), 4 (rotation x,y,z,w) or #targets.
+  Eigen::MatrixXd output;
+};
+
+struct Animation {
+  std::string name;
+  std::vector<Channel> channels;
+  double start() const;  //!< smallest key time (0 if none)
+  double end() const;    //!< largest key time (0 if none)
+};
+
+struct Asset {
+  std::string path;    //!< file it was read from
+  std::string format;  //!< "gltf", "glb", "obj", "ply", "off", "stl"
+  std::vector<Node> nodes;
+  std::vector<int> roots;  //!< root nodes of the default scene
+  std::vector<Mesh> meshes;
+  std::vector<Skin> skins;
+  std::vector<Animation> animations;
+  std::vector<std::string> extensions_used;
+  std::shared_ptr<const GltfDocument> document;  //!< null for static formats
+};
+
+}  // namespace dtx

@@ -1,0 +1,15 @@
+#pragma once
+// The one way dtx includes tinygltf. Debian's libdraco.so exports its own
+// copy of tinygltf:: symbols, and Debian's libtinygltf.so is built without
+// Draco; so dtx compiles tinygltf itself (read/tinygltf_impl.cpp, the only
+// TINYGLTF_IMPLEMENTATION) under a private namespace name, which rules out
+// any symbol interposition between the two copies. Images are not decoded:
+// dtx carries their bytes through unchanged.
+#ifdef TINY_GLTF_H_
+#error "include read/tinygltf.h, not tiny_gltf.h"
+#endif
+#define tinygltf dtx_tinygltf
+#define TINYGLTF_NO_STB_IMAGE
+#define TINYGLTF_NO_STB_IMAGE_WRITE
+#define TINYGLTF_NO_EXTERNAL_IMAGE
+#include <tiny_gltf.h>

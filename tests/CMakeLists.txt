@@ -1,0 +1,28 @@
+find_package(Catch2 2 REQUIRED)
+include(Catch)
+
+add_library(dtx_test_main OBJECT main.cpp)
+target_link_libraries(dtx_test_main PUBLIC Catch2::Catch2)
+
+# Real assets shared with the project (read-only), and the test data folder.
+get_filename_component(DTX_SHARED_DATA ${PROJECT_SOURCE_DIR}/../shared/data ABSOLUTE)
+set(DTX_TEST_COMMON_DEFS
+    DTX_SHARED_DATA="${DTX_SHARED_DATA}"
+    DTX_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
+    DTX_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    DTX_BINARY_DIR="${PROJECT_BINARY_DIR}"
+    DTX_EXE="$<TARGET_FILE:dtx_cli>")
+
+# One test executable per stage folder: tests/<stage>/*.cpp -> test_<stage>.
+foreach(stage core read prepare sample transfer correspond write cli preview batch)
+  file(GLOB _tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${stage}/*.cpp)
+  if(_tests)
+    add_executable(test_${stage} ${_tests} $<TARGET_OBJECTS:dtx_test_main>)
+    target_link_libraries(test_${stage} PRIVATE dtx Catch2::Catch2 nlohmann_json::nlohmann_json)
+    target_include_directories(test_${stage} PRIVATE ${PROJECT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR})
+    target_compile_definitions(test_${stage} PRIVATE ${DTX_TEST_COMMON_DEFS})
+    add_dependencies(test_${stage} dtx_cli)
+    catch_discover_tests(test_${stage} TEST_PREFIX "${stage}: " WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+                         PROPERTIES TIMEOUT 600)
+  endif()
+endforeach()
