@@ -80,8 +80,8 @@ dtx_private(read INCLUDES ${TINYGLTF_INCLUDE_DIR} LIBS draco::draco OpenMeshCore
 
 dtx_stage(prepare DEPS dtx_core)
 dtx_stage(sample DEPS dtx_read)
-dtx_stage(transfer DEPS dtx_prepare CHOLMOD::CHOLMOD Threads::Threads)
-dtx_stage(correspond DEPS dtx_transfer dtx_prepare)
+dtx_stage(correspond DEPS dtx_prepare CHOLMOD::CHOLMOD Threads::Threads)
+dtx_stage(transfer DEPS dtx_correspond dtx_prepare CHOLMOD::CHOLMOD Threads::Threads)
 dtx_private(correspond INCLUDES ${NANOFLANN_INCLUDE_DIR} LIBS nlohmann_json::nlohmann_json)
 dtx_stage(write DEPS dtx_read dtx_sample)
 dtx_private(write INCLUDES ${TINYGLTF_INCLUDE_DIR} LIBS nlohmann_json::nlohmann_json)

@@ -1,0 +1,50 @@
+#pragma once
+//! \file prepare.h
+//! Prepare stage: turn a render mesh (split at UV/normal seams) into a solver
+//! mesh, and report defects (components, degenerate/duplicate triangles,
+//! non-manifold edges) without ever failing on them.
+
+#include <vector>
+
+#include "dtx/mesh.h"
+
+namespace dtx {
+
+//! A welded solver mesh with maps in both directions.
+struct WeldedMesh {
+  TriMesh mesh;                  //!< welded vertices, triangles re-indexed
+  std::vector<int> to_welded;    //!< #V_original: welded index of each original vertex
+  std::vector<int> to_original;  //!< #V_welded: first original vertex merged into it
+};
+
+//! Merges vertices whose positions are equal within relative_tolerance times
+//! the bounding-box diagonal. Triangles keep their order and orientation.
+WeldedMesh weld(const TriMesh& mesh, double relative_tolerance = 1e-6);
+
+//! Positions in the original layout from positions of the welded vertices
+//! (#V_welded by 3 -> #V_original by 3).
+Points unweld(const WeldedMesh& welded, const Points& welded_positions);
+
+//! Positions of the welded vertices from positions in the original layout
+//! (takes each welded vertex's first original vertex).
+Points weld_positions(const WeldedMesh& welded, const Points& original_positions);
+
+struct MeshReport {
+  int vertices = 0;
+  int triangles = 0;
+  int components = 0;             //!< connected components of the triangle graph (shared vertices)
+  int degenerate_triangles = 0;   //!< repeated index or zero area (relative to bbox)
+  int duplicate_triangles = 0;    //!< same vertex set as an earlier triangle
+  int non_manifold_edges = 0;     //!< edges with more than two incident triangles
+  int boundary_edges = 0;
+  int unreferenced_vertices = 0;
+};
+
+//! Counts the defects listed in MeshReport. Never throws on bad geometry.
+MeshReport analyze(const TriMesh& mesh);
+
+//! Component id per triangle (triangles sharing a vertex are connected);
+//! ids are 0..count-1 in order of first appearance.
+std::vector<int> triangle_components(const TriMesh& mesh, int* count = nullptr);
+
+}  // namespace dtx
