@@ -18,7 +18,12 @@ struct WeldedMesh {
 };
 
 //! Merges vertices whose positions are equal within relative_tolerance times
-//! the bounding-box diagonal. Triangles keep their order and orientation.
+//! the bounding-box diagonal. Triangles keep their order and orientation
+//! (none are removed, so triangle f of the result is triangle f of the input;
+//! a triangle whose corners merge keeps the repeated index). Welded vertices
+//! are numbered in order of their first original vertex and sit at its
+//! position. Expected O(#V) (uniform grid hash); non-finite positions are
+//! never merged. A tolerance <= 0 merges exactly equal positions only.
 WeldedMesh weld(const TriMesh& mesh, double relative_tolerance = 1e-6);
 
 //! Positions in the original layout from positions of the welded vertices
@@ -38,13 +43,18 @@ struct MeshReport {
   int non_manifold_edges = 0;     //!< edges with more than two incident triangles
   int boundary_edges = 0;
   int unreferenced_vertices = 0;
+  int edges = 0;              //!< distinct undirected edges of the valid triangles
+  int invalid_triangles = 0;  //!< an index outside 0..#V-1 (also counted as degenerate)
 };
 
 //! Counts the defects listed in MeshReport. Never throws on bad geometry.
+//! Triangles with an invalid index are left out of every other count; those
+//! with a repeated index are left out of the edge counts.
 MeshReport analyze(const TriMesh& mesh);
 
 //! Component id per triangle (triangles sharing a vertex are connected);
-//! ids are 0..count-1 in order of first appearance.
+//! ids are 0..count-1 in order of first appearance. A triangle with an
+//! invalid index forms a component of its own.
 std::vector<int> triangle_components(const TriMesh& mesh, int* count = nullptr);
 
 }  // namespace dtx

@@ -1,0 +1,127 @@
+#include <algorithm>
+#include <array>
+#include <cstdint>
+#include <numeric>
+#include <unordered_set>
+
+#include <Eigen/Geometry>
+
+#include "dtx/prepare.h"
+#include "prepare/finite_bbox.h"
+
+namespace dtx {
+
+namespace {
+
+struct UnionFind {
+  std::vector<int> parent;
+  explicit UnionFind(int n) : parent(n) { std::iota(parent.begin(), parent.end(), 0); }
+  int find(int x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  }
+  void unite(int a, int b) {
+    a = find(a), b = find(b);
+    if (a != b) parent[std::max(a, b)] = std::min(a, b);
+  }
+};
+
+bool valid_triangle(const TriMesh& mesh, Eigen::Index f) {
+  const Eigen::Index n = mesh.V.rows();
+  for (int k = 0; k < 3; ++k)
+    if (mesh.F(f, k) < 0 || mesh.F(f, k) >= n) return false;
+  return true;
+}
+
+bool repeated_index(const TriMesh& mesh, Eigen::Index f) {
+  return mesh.F(f, 0) == mesh.F(f, 1) || mesh.F(f, 1) == mesh.F(f, 2) || mesh.F(f, 0) == mesh.F(f, 2);
+}
+
+}  // namespace
+
+std::vector<int> triangle_components(const TriMesh& mesh, int* count) {
+  const Eigen::Index nf = mesh.F.rows();
+  UnionFind uf(static_cast<int>(mesh.V.rows()));
+  for (Eigen::Index f = 0; f < nf; ++f)
+    if (valid_triangle(mesh, f)) {
+      uf.unite(mesh.F(f, 0), mesh.F(f, 1));
+      uf.unite(mesh.F(f, 1), mesh.F(f, 2));
+    }
+  std::vector<int> label(mesh.V.rows(), -1), out(nf);
+  int next = 0;
+  for (Eigen::Index f = 0; f < nf; ++f) {
+    if (!valid_triangle(mesh, f)) {
+      out[f] = next++;
+      continue;
+    }
+    int& l = label[uf.find(mesh.F(f, 0))];
+    if (l < 0) l = next++;
+    out[f] = l;
+  }
+  if (count) *count = next;
+  return out;
+}
+
+MeshReport analyze(const TriMesh& mesh) {
+  MeshReport r;
+  r.vertices = static_cast<int>(mesh.V.rows());
+  r.triangles = static_cast<int>(mesh.F.rows());
+  triangle_components(mesh, &r.components);
+
+  const double diag = finite_bbox_diagonal(mesh.V);
+  // Twice the area below this counts as zero: a triangle flatter than
+  // float-rounding noise at the mesh's own scale.
+  const double zero_area2 = 1e-12 * diag * diag;
+
+  std::vector<char> referenced(mesh.V.rows(), 0);
+  std::vector<std::uint64_t> edges;
+  edges.reserve(static_cast<std::size_t>(mesh.F.rows()) * 3);
+  struct TriHash {
+    std::size_t operator()(const std::array<int, 3>& t) const {
+      std::uint64_t h = static_cast<std::uint32_t>(t[0]);
+      h = h * 0x9E3779B97F4A7C15ull ^ static_cast<std::uint32_t>(t[1]);
+      h = h * 0x9E3779B97F4A7C15ull ^ static_cast<std::uint32_t>(t[2]);
+      return static_cast<std::size_t>(h ^ (h >> 29));
+    }
+  };
+  std::unordered_set<std::array<int, 3>, TriHash> seen;
+  seen.reserve(static_cast<std::size_t>(mesh.F.rows()));
+
+  for (Eigen::Index f = 0; f < mesh.F.rows(); ++f) {
+    if (!valid_triangle(mesh, f)) {
+      ++r.invalid_triangles;
+      ++r.degenerate_triangles;
+      continue;
+    }
+    std::array<int, 3> t{mesh.F(f, 0), mesh.F(f, 1), mesh.F(f, 2)};
+    for (int v : t) referenced[v] = 1;
+    const bool repeated = repeated_index(mesh, f);
+    if (repeated) {
+      ++r.degenerate_triangles;
+    } else {
+      const Eigen::Vector3d a = mesh.V.row(t[0]), b = mesh.V.row(t[1]), c = mesh.V.row(t[2]);
+      const double area2 = (b - a).cross(c - a).norm();
+      if (!(area2 > zero_area2)) ++r.degenerate_triangles;  // also catches NaN
+      for (int k = 0; k < 3; ++k) {
+        const auto u = static_cast<std::uint32_t>(t[k]), w = static_cast<std::uint32_t>(t[(k + 1) % 3]);
+        edges.push_back(static_cast<std::uint64_t>(std::min(u, w)) << 32 | std::max(u, w));
+      }
+    }
+    std::sort(t.begin(), t.end());
+    if (!seen.insert(t).second) ++r.duplicate_triangles;
+  }
+
+  std::sort(edges.begin(), edges.end());
+  for (std::size_t s = 0; s < edges.size();) {
+    std::size_t e = s + 1;
+    while (e < edges.size() && edges[e] == edges[s]) ++e;
+    ++r.edges;
+    if (e - s == 1) ++r.boundary_edges;
+    if (e - s > 2) ++r.non_manifold_edges;
+    s = e;
+  }
+  r.unreferenced_vertices = static_cast<int>(std::count(referenced.begin(), referenced.end(), 0));
+  return r;
+}
+
+}  // namespace dtx
