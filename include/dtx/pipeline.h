@@ -1,0 +1,87 @@
+#pragma once
+//! \file pipeline.h
+//! The retarget pipeline assembled from the stages, shared by the `dtx`
+//! command and the batch runner: read -> prepare -> sample -> correspond ->
+//! transfer -> write.
+
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "dtx/diagnostics.h"
+
+namespace dtx {
+
+//! Options of one retarget job, named as the `dtx retarget` flags are (the
+//! batch manifest uses the same names without the leading dashes).
+struct RetargetSettings {
+  std::string source;                      //!< glTF/GLB or OBJ/PLY/OFF/STL
+  std::string target;                      //!< glTF/GLB or OBJ/PLY/OFF/STL
+  std::string output;                      //!< .glb or .gltf
+  std::vector<std::string> source_frames;  //!< posed meshes of a static source, in order
+  std::string markers;                     //!< markers JSON or .cons
+  std::string correspondence;              //!< explicit correspondence file
+  std::string cache_dir;                   //!< correspondence cache folder
+  std::string pins;                        //!< pins file (markers format): target vertices that follow source vertices
+  std::string frames_obj;                  //!< folder for one OBJ per transferred frame
+  std::string fitted;                      //!< write the fitted source mesh here (OBJ)
+  std::vector<std::string> animations;     //!< clip names or indices; empty = all
+  std::vector<std::string> source_nodes;   //!< empty = every mesh node of the source scene
+  std::vector<std::string> target_nodes;   //!< empty = every mesh node of the target scene
+  double fps = 0;                          //!< 0 = keyframe times
+  std::string mode = "auto";               //!< auto | frames | targets
+  std::string interpolation = "linear";    //!< linear | step (frames mode)
+  bool quantize = false;
+  double max_error = 0;                    //!< relative to bbox diagonal; 0 = one target per frame
+  bool keep_target_rig = false;
+  double threshold = 0;                    //!< compatible-triangle threshold; 0 = default
+};
+
+//! Validates option values and combinations. \throw UsageError
+void validate(const RetargetSettings& settings);
+
+//! Timings, counts and file facts of one run, for `--report`.
+struct RunReport {
+  struct Input {
+    std::string role, path, hash;
+  };
+  std::vector<Input> inputs;
+  std::vector<std::string> outputs;
+  std::vector<std::pair<std::string, double>> timings;  //!< phase, seconds (in order)
+  std::map<std::string, double> counts;                 //!< named figures
+  std::vector<std::string> warnings;
+  void time(const std::string& phase, double seconds) { timings.emplace_back(phase, seconds); }
+};
+
+//! Work shared between jobs of one process (batch): correspondences and
+//! target factorizations keyed by content hashes, each computed once.
+class SharedWork;
+std::shared_ptr<SharedWork> make_shared_work();
+
+//! Runs one retarget job. \throw dtx::Error subclasses
+RunReport retarget(const RetargetSettings& settings, Diagnostics& diag, SharedWork* shared = nullptr);
+
+struct CorrespondSettings {
+  std::string source, target, markers, output, fitted;
+  std::vector<std::string> source_nodes, target_nodes;
+  double threshold = 0;
+};
+//! Computes a correspondence from markers and writes the cache file.
+RunReport correspond(const CorrespondSettings& settings, Diagnostics& diag);
+
+struct PreviewSettings {
+  std::string file;    //!< animated glTF to render (typically dtx's output)
+  std::string source;  //!< optional: source animation drawn beside it
+  std::string output;  //!< .png
+  std::vector<int> frames;  //!< frame indices into the first clip; empty = up to 12 spread evenly
+  std::string animation;    //!< clip name or index; empty = first
+  int width = 320, height = 240;  //!< per panel
+};
+RunReport preview(const PreviewSettings& settings, Diagnostics& diag);
+
+//! Writes a report as JSON (schemas/report.schema.json). \throw WriteError
+void write_report(const std::string& path, const std::string& command, const RunReport& report,
+                  const std::string& status, const std::string& error = {});
+
+}  // namespace dtx
