@@ -11,7 +11,7 @@ set(DTX_TEST_COMMON_DEFS
     DTX_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
     DTX_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     DTX_BINARY_DIR="${PROJECT_BINARY_DIR}"
-    DTX_EXE="$<TARGET_FILE:dtx_cli>")
+    DTX_EXE="${PROJECT_BINARY_DIR}/dtx")
 
 # One test executable per stage folder: tests/<stage>/*.cpp -> test_<stage>.
 foreach(stage core read prepare sample transfer correspond write cli preview batch)
@@ -21,7 +21,6 @@ foreach(stage core read prepare sample transfer correspond write cli preview bat
     target_link_libraries(test_${stage} PRIVATE dtx Catch2::Catch2 nlohmann_json::nlohmann_json)
     target_include_directories(test_${stage} PRIVATE ${PROJECT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR})
     target_compile_definitions(test_${stage} PRIVATE ${DTX_TEST_COMMON_DEFS})
-    add_dependencies(test_${stage} dtx_cli)
     catch_discover_tests(test_${stage} TEST_PREFIX "${stage}: " WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
                          PROPERTIES TIMEOUT 600)
   endif()
