@@ -1,0 +1,137 @@
+#include <algorithm>
+#include <cmath>
+
+#include "dtx/error.h"
+#include "dtx/sample.h"
+#include "sample/channel.h"
+#include "sample/poser.h"
+
+namespace dtx {
+
+namespace {
+
+const char* path_name(AnimPath p) {
+  switch (p) {
+    case AnimPath::Translation: return "translation";
+    case AnimPath::Rotation: return "rotation";
+    case AnimPath::Scale: return "scale";
+    case AnimPath::Weights: return "weights";
+  }
+  return "?";
+}
+
+std::vector<double> clip_times(const std::string& label, const std::vector<const Channel*>& channels, double fps) {
+  std::vector<double> times;
+  if (channels.empty()) return {0.0};
+  double start = INFINITY, end = -INFINITY;
+  for (const Channel* c : channels) {
+    start = std::min(start, c->input.front());
+    end = std::max(end, c->input.back());
+  }
+  if (fps > 0) {
+    if ((end - start) * fps > 1e7)
+      throw UsageError(label + ": " + std::to_string((end - start) * fps) + " frames at " + std::to_string(fps) +
+                       " fps; give a lower --fps");
+    // Uniform steps, then the end key itself (a step within rounding of it is dropped).
+    const double eps = 1e-9 * std::max(1.0, std::abs(end));
+    for (long i = 0;; ++i) {
+      const double t = start + static_cast<double>(i) / fps;
+      if (t >= end - eps) break;
+      times.push_back(t);
+    }
+    times.push_back(end);
+    return times;
+  }
+  for (const Channel* c : channels) times.insert(times.end(), c->input.begin(), c->input.end());
+  std::sort(times.begin(), times.end());
+  times.erase(std::unique(times.begin(), times.end()), times.end());
+  return times;
+}
+
+}  // namespace
+
+std::vector<Clip> sample_animations(const Asset& asset, const SceneMesh& scene, const std::vector<int>& animations,
+                                    const SampleOptions& options, Diagnostics& diag) {
+  const std::string where = asset.path.empty() ? std::string("sample_animations") : asset.path;
+  if (!(options.fps >= 0) || !std::isfinite(options.fps))
+    throw UsageError("sample_animations: fps must be a finite number >= 0 (got " + std::to_string(options.fps) + ")");
+  const Poser poser(asset, scene);
+  const std::vector<NodeState> rest = rest_state(asset);
+  std::vector<Clip> clips;
+  clips.reserve(animations.size());
+  for (int a : animations) {
+    if (a < 0 || a >= static_cast<int>(asset.animations.size()))
+      throw UsageError(where + ": no animation " + std::to_string(a) + " (the file has " +
+                       std::to_string(asset.animations.size()) + ")");
+    const Animation& anim = asset.animations[a];
+    const std::string label = where + ": animation " + std::to_string(a) +
+                              (anim.name.empty() ? std::string() : " '" + anim.name + "'");
+    std::vector<const Channel*> channels;
+    for (std::size_t ci = 0; ci < anim.channels.size(); ++ci) {
+      const Channel& c = anim.channels[ci];
+      const std::string what = label + " channel " + std::to_string(ci) + " (" + path_name(c.path) + ")";
+      if (c.node < 0 || c.node >= static_cast<int>(asset.nodes.size())) {
+        diag.warn(what + ": targets node " + std::to_string(c.node) + ", which does not exist; ignored");
+        continue;
+      }
+      if (const std::string problem = channel_problem(c); !problem.empty()) {
+        diag.warn(what + ": " + problem + "; ignored");
+        continue;
+      }
+      if (c.path != AnimPath::Weights && asset.nodes[c.node].matrix) {
+        diag.warn(what + ": node " + std::to_string(c.node) + " has a matrix, which glTF forbids animating; ignored");
+        continue;
+      }
+      if (c.path == AnimPath::Weights && c.output.cols() != static_cast<Eigen::Index>(rest[c.node].weights.size()))
+        diag.warn(what + ": " + std::to_string(c.output.cols()) + " weights per key for " +
+                  std::to_string(rest[c.node].weights.size()) + " morph targets; extra values ignored");
+      channels.push_back(&c);
+    }
+    if (channels.empty()) diag.warn(label + ": no usable channels; sampled as one rest frame");
+
+    Clip clip;
+    clip.name = anim.name;
+    clip.animation = a;
+    clip.times = clip_times(label, channels, options.fps);
+    clip.frames.resize(clip.times.size());
+    std::vector<NodeState> state = rest;
+    for (std::size_t f = 0; f < clip.times.size(); ++f) {
+      Diagnostics::check_interrupt();
+      const double t = clip.times[f];
+      for (const Channel* c : channels) {
+        const Eigen::VectorXd v = evaluate_channel(*c, t);
+        NodeState& s = state[c->node];
+        switch (c->path) {
+          case AnimPath::Translation: s.translation = v.head<3>(); break;
+          case AnimPath::Scale: s.scale = v.head<3>(); break;
+          case AnimPath::Rotation: s.rotation = Eigen::Quaterniond(v[3], v[0], v[1], v[2]); break;
+          case AnimPath::Weights:
+            for (std::size_t k = 0; k < s.weights.size() && k < static_cast<std::size_t>(v.size()); ++k)
+              s.weights[k] = v[k];
+            break;
+        }
+      }
+      poser.pose(state, clip.frames[f]);
+      diag.progress("sample", static_cast<long>(f + 1), static_cast<long>(clip.times.size()));
+    }
+    clips.push_back(std::move(clip));
+  }
+  return clips;
+}
+
+Points pose_with_weights(const Asset& asset, const SceneMesh& scene, const std::map<int, std::vector<double>>& weights) {
+  const Poser poser(asset, scene);
+  std::vector<NodeState> state = rest_state(asset);
+  for (std::size_t i = 0; i < asset.nodes.size(); ++i) {
+    NodeState& s = state[i];
+    std::fill(s.weights.begin(), s.weights.end(), 0.0);
+    const auto it = weights.find(asset.nodes[i].mesh);
+    if (asset.nodes[i].mesh < 0 || it == weights.end()) continue;
+    for (std::size_t k = 0; k < s.weights.size() && k < it->second.size(); ++k) s.weights[k] = it->second[k];
+  }
+  Points out;
+  poser.rest_with_weights(state, out);
+  return out;
+}
+
+}  // namespace dtx
