@@ -18,7 +18,17 @@ foreach(stage core read prepare sample transfer correspond write cli preview bat
   file(GLOB _tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${stage}/*.cpp)
   if(_tests)
     add_executable(test_${stage} ${_tests} $<TARGET_OBJECTS:dtx_test_main>)
-    target_link_libraries(test_${stage} PRIVATE dtx Catch2::Catch2 nlohmann_json::nlohmann_json)
+    # A stage's tests link that stage (and what it depends on) plus the reader
+    # for real assets, so a stage still being written elsewhere doesn't block
+    # them; the CLI and batch tests link everything.
+    if(stage STREQUAL "cli" OR stage STREQUAL "batch")
+      target_link_libraries(test_${stage} PRIVATE dtx)
+    elseif(stage STREQUAL "core")
+      target_link_libraries(test_${stage} PRIVATE dtx_core)
+    else()
+      target_link_libraries(test_${stage} PRIVATE dtx_${stage} dtx_read dtx_prepare dtx_core)
+    endif()
+    target_link_libraries(test_${stage} PRIVATE Catch2::Catch2 nlohmann_json::nlohmann_json)
     target_include_directories(test_${stage} PRIVATE ${PROJECT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR})
     target_compile_definitions(test_${stage} PRIVATE ${DTX_TEST_COMMON_DEFS})
     catch_discover_tests(test_${stage} TEST_PREFIX "${stage}: " WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
