@@ -1,0 +1,118 @@
+#pragma once
+//! \file transfer.h
+//! Transfer stage: deformation transfer (Sumner & Popović 2004, sections 3-4).
+//! The target's linear system is built and factored once per (target,
+//! correspondence); each source frame then costs one O(n) right-hand side and
+//! a back-substitution. See docs/transfer.md for the equations and the code.
+
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "dtx/correspondence.h"
+#include "dtx/diagnostics.h"
+#include "dtx/mesh.h"
+
+namespace dtx {
+
+//! The paper's vertex constraint: target vertex \p target follows source
+//! vertex \p source (target rest position + mapped source displacement).
+struct VertexPin {
+  int source = -1;
+  int target = -1;
+  bool operator==(const VertexPin&) const = default;
+};
+
+struct TransferOptions {
+  //! Target vertices that follow source vertices exactly. They are eliminated
+  //! from the unknowns, so the factorization is still done once.
+  std::vector<VertexPin> pins;
+  //! Triangles whose shape quality 4*sqrt(3)*area / (sum of squared edge
+  //! lengths) (1 for equilateral, 0 for zero area) is below this are
+  //! degenerate: dropped from the energy and counted in TransferStats.
+  double degenerate_quality = 1e-6;
+  //! Frames per back-substitution (each frame is 3 right-hand-side columns).
+  int block_frames = 32;
+  //! Threads for right-hand-side assembly (parallel over frames); 0 = all
+  //! hardware threads. OpenBLAS is never running while these do.
+  int threads = 0;
+  //! Threads OpenBLAS may use inside CHOLMOD; 0 leaves OpenBLAS's setting.
+  int blas_threads = 0;
+  //! Linear map taking source displacements to target displacements (used
+  //! for anchoring translations and pins). Unset: scale * rotation of the
+  //! Umeyama similarity fitted to paired rest triangle centroids.
+  std::optional<Eigen::Matrix3d> displacement_map;
+};
+
+struct TransferStats {
+  int source_vertices = 0;
+  int source_triangles = 0;
+  int target_vertices = 0;
+  int target_triangles = 0;
+  long pairs = 0;                       //!< correspondence pairs given
+  long pairs_used = 0;                  //!< pairs left after dropping degenerate triangles
+  int degenerate_source_triangles = 0;  //!< among triangles referenced by a pair
+  int degenerate_target_triangles = 0;
+  int unmatched_target_triangles = 0;   //!< non-degenerate target triangles without any pair
+  int energy_components = 0;            //!< connected pieces of the triangles in the energy
+  int anchored_components = 0;          //!< pieces without a pin, translated by their centroid
+  int pinned_components = 0;            //!< pieces holding at least one pin
+  int rigid_components = 0;             //!< target components without any matched triangle
+  int loose_vertices = 0;               //!< vertices in no energy triangle (follow a translation)
+  int pins = 0;
+  int unknowns = 0;                     //!< rows of the factored matrix
+  long matrix_nonzeros = 0;
+  long factor_nonzeros = 0;
+  double build_seconds = 0;             //!< gradients, matrix assembly, components
+  double factor_seconds = 0;            //!< CHOLMOD analyze + factorize
+  Eigen::Matrix3d displacement_map = Eigen::Matrix3d::Identity();  //!< scale*rotation used
+};
+
+//! Pairs (i, i) for every triangle when \p source and \p target have the same
+//! vertex count and the same index triples (self-transfer, no markers).
+//! \throw CorrespondenceError naming the first difference otherwise.
+Correspondence identity_correspondence(const TriMesh& source, const TriMesh& target);
+
+//! Deformation transfer from a source mesh to a target mesh.
+//!
+//! The constructor precomputes the source rest frames' inverses (eq. 3-4),
+//! assembles the target's normal matrix with the fourth vertices eliminated
+//! (eq. 5/9, reduced exactly), fixes one vertex per unpinned connected piece
+//! and factors it once with CHOLMOD supernodal Cholesky.
+//!
+//! `solve` is safe to call from several threads (calls are serialized).
+class DeformationTransfer {
+ public:
+  //! \param source_rest  welded source mesh in its rest pose
+  //! \param target_rest  welded target mesh in its rest pose
+  //! \param correspondence (source triangle, target triangle) pairs, many-to-many
+  //! \param diag  receives warnings (degenerate, unmatched, rigid parts); may be null
+  //! \throw CorrespondenceError (indices out of range, nothing usable),
+  //!        InputError (non-finite or out-of-range mesh data), SolverError
+  DeformationTransfer(const TriMesh& source_rest, const TriMesh& target_rest,
+                      const Correspondence& correspondence, const TransferOptions& options = {},
+                      Diagnostics* diag = nullptr);
+  ~DeformationTransfer();
+  DeformationTransfer(DeformationTransfer&&) noexcept;
+  DeformationTransfer& operator=(DeformationTransfer&&) noexcept;
+  DeformationTransfer(const DeformationTransfer&) = delete;
+  DeformationTransfer& operator=(const DeformationTransfer&) = delete;
+
+  //! Target vertex positions (#V_target by 3) for each source frame
+  //! (#V_source by 3, same vertex order as source_rest).
+  //! \param diag  progress ("transfer", frames done, total) and interrupt checks; may be null
+  //! \throw InputError (wrong row count, non-finite positions), SolverError, InterruptedError
+  std::vector<Points> solve(const std::vector<Points>& source_frames, Diagnostics* diag = nullptr) const;
+  //! One frame.
+  Points solve(const Points& source_frame) const;
+
+  const TransferStats& stats() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace dtx

@@ -1,0 +1,600 @@
+#include "dtx/transfer.h"
+
+#include <dlfcn.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <exception>
+#include <mutex>
+#include <numeric>
+#include <string>
+#include <thread>
+
+#include <Eigen/CholmodSupport>
+#include <Eigen/Geometry>
+#include <Eigen/LU>
+#include <Eigen/Sparse>
+
+#include "dtx/error.h"
+
+namespace dtx {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using SpMat = Eigen::SparseMatrix<double>;
+
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+//! Eq. 1 and the frame V = [v2-v1, v3-v1, v4-v1] of eq. 3. Never inlined so
+//! that the rest frame stored at construction and a frame computed from the
+//! same positions later are bitwise equal (the rest pose then yields an
+//! exactly zero right-hand side). A zero-area deformed triangle gets e4 = 0,
+//! the limit of n/sqrt(|n|).
+[[gnu::noinline]] Eigen::Matrix3d triangle_frame(const Points& X, int a, int b, int c) {
+  const Eigen::Vector3d v1 = X.row(a).transpose();
+  const Eigen::Vector3d e1 = X.row(b).transpose() - v1;
+  const Eigen::Vector3d e2 = X.row(c).transpose() - v1;
+  const Eigen::Vector3d n = e1.cross(e2);
+  const double len = n.norm();
+  Eigen::Matrix3d V;
+  V.col(0) = e1;
+  V.col(1) = e2;
+  V.col(2) = len > 0 ? Eigen::Vector3d(n / std::sqrt(len)) : Eigen::Vector3d::Zero();
+  return V;
+}
+
+//! 4*sqrt(3)*area / (sum of squared edge lengths): 1 equilateral, 0 degenerate.
+double triangle_quality(const Points& X, int a, int b, int c) {
+  if (a == b || b == c || a == c) return 0.0;
+  const Eigen::Vector3d p = X.row(a), q = X.row(b), r = X.row(c);
+  const double l2 = (q - p).squaredNorm() + (r - q).squaredNorm() + (p - r).squaredNorm();
+  if (!(l2 > 0) || !std::isfinite(l2)) return 0.0;
+  return 2.0 * std::sqrt(3.0) * (q - p).cross(r - p).norm() / l2;
+}
+
+struct UnionFind {
+  std::vector<int> parent;
+  explicit UnionFind(int n) : parent(static_cast<std::size_t>(n)) {
+    std::iota(parent.begin(), parent.end(), 0);
+  }
+  int find(int x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  }
+  void unite(int a, int b) {
+    a = find(a), b = find(b);
+    if (a != b) parent[std::max(a, b)] = std::min(a, b);
+  }
+};
+
+void check_mesh(const TriMesh& mesh, const char* which) {
+  const std::string where = std::string("DeformationTransfer: ") + which + " mesh: ";
+  if (!mesh.V.allFinite()) throw InputError(where + "vertex positions are not finite");
+  for (Eigen::Index f = 0; f < mesh.F.rows(); ++f)
+    for (int k = 0; k < 3; ++k)
+      if (mesh.F(f, k) < 0 || mesh.F(f, k) >= mesh.V.rows())
+        throw InputError(where + "triangle " + std::to_string(f) + " references vertex " +
+                         std::to_string(mesh.F(f, k)) + " (mesh has " + std::to_string(mesh.V.rows()) +
+                         " vertices)");
+}
+
+void set_blas_threads(int n) {
+  using SetFn = void (*)(int);
+  // OpenBLAS is reached through CHOLMOD's BLAS; look the setter up at run
+  // time so another BLAS (without it) still links and runs.
+  if (auto fn = reinterpret_cast<SetFn>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) fn(n);
+}
+
+template <typename Fn>
+void parallel_for(int count, int threads, Fn&& fn) {
+  threads = std::max(1, std::min(threads, count));
+  if (threads == 1) {
+    for (int i = 0; i < count; ++i) fn(i);
+    return;
+  }
+  std::atomic<int> next{0};
+  std::exception_ptr error;
+  std::mutex error_mutex;
+  std::vector<std::thread> pool;
+  pool.reserve(static_cast<std::size_t>(threads));
+  for (int w = 0; w < threads; ++w)
+    pool.emplace_back([&] {
+      for (int i; (i = next.fetch_add(1)) < count;) {
+        try {
+          fn(i);
+        } catch (...) {
+          std::lock_guard lock(error_mutex);
+          if (!error) error = std::current_exception();
+        }
+      }
+    });
+  for (auto& t : pool) t.join();
+  if (error) std::rethrow_exception(error);
+}
+
+}  // namespace
+
+struct DeformationTransfer::Impl {
+  TransferOptions options;
+  TransferStats stats;
+
+  Points source_rest;
+  Triangles source_F;
+  Points target_rest;
+  Triangles target_F;
+
+  // Source triangles referenced by a kept pair: rest frame V and V^-1 (eq. 3-4).
+  std::vector<Eigen::Matrix3d> source_frame, source_frame_inv;  // indexed by source triangle
+
+  // Energy triangles (non-degenerate target triangles with >= 1 usable pair).
+  std::vector<int> energy_tri;             // target triangle index
+  std::vector<Eigen::Matrix3d> energy_D;   // rows: D for v1, v2, v3 (reduced eq. 5)
+  std::vector<int> pair_start, pair_src;   // CSR: source triangles of each energy triangle
+  std::vector<int> energy_piece;           // piece of each energy triangle
+
+  // Vertices.
+  std::vector<int> free_index;   // row in the factored system, -1 if fixed or not in the energy
+  std::vector<int> fixed_index;  // column of K_fc, -1 if not fixed
+  std::vector<int> fixed_vertex; // fixed vertices, in column order
+  std::vector<int> fixed_pin_source;  // source vertex of each fixed vertex (-1: anchor, displacement 0)
+  std::vector<int> vertex_piece; // energy piece of each target vertex, -1 if loose
+  std::vector<int> vertex_comp;  // mesh component, -1 if unreferenced
+  std::vector<double> vertex_weight;  // sum over energy triangles at v of k_t / 3
+  std::vector<std::pair<int, int>> loose_pins;  // (target vertex, source vertex) for pins outside the energy
+
+  int pieces = 0, comps = 0;
+  std::vector<char> piece_pinned;
+  std::vector<double> piece_weight;  // sum of k_t
+  std::vector<double> comp_weight;   // sum of k_t over energy triangles of the component
+
+  Eigen::Matrix3d L = Eigen::Matrix3d::Identity();  // source -> target displacement map
+  SpMat K_fc;
+  Eigen::CholmodSupernodalLLT<SpMat> llt;
+  std::mutex solve_mutex;
+
+  void build(const Correspondence& correspondence, Diagnostics* diag);
+  void assemble_rhs(const Points& frame, Eigen::MatrixXd& B, Eigen::Index col,
+                    Eigen::MatrixX3d& piece_delta, Eigen::Vector3d& global_delta) const;
+  Points finish(const Points& frame, const Eigen::MatrixXd& X, Eigen::Index col,
+                const Eigen::MatrixX3d& piece_delta, const Eigen::Vector3d& global_delta) const;
+};
+
+void DeformationTransfer::Impl::build(const Correspondence& correspondence, Diagnostics* diag) {
+  const auto t0 = Clock::now();
+  const int ns = static_cast<int>(source_rest.rows()), fs = static_cast<int>(source_F.rows());
+  const int nt = static_cast<int>(target_rest.rows()), ft = static_cast<int>(target_F.rows());
+  stats.source_vertices = ns;
+  stats.source_triangles = fs;
+  stats.target_vertices = nt;
+  stats.target_triangles = ft;
+  stats.pairs = static_cast<long>(correspondence.size());
+  const double q_min = options.degenerate_quality;
+
+  // Degenerate triangles (relative shape measure, so independent of scale).
+  std::vector<char> target_ok(static_cast<std::size_t>(ft));
+  for (int t = 0; t < ft; ++t)
+    target_ok[t] = triangle_quality(target_rest, target_F(t, 0), target_F(t, 1), target_F(t, 2)) >= q_min;
+  std::vector<signed char> source_ok(static_cast<std::size_t>(fs), -1);  // -1: not yet looked at
+
+  source_frame.resize(static_cast<std::size_t>(fs));
+  source_frame_inv.resize(static_cast<std::size_t>(fs));
+  auto source_usable = [&](int s) {
+    if (source_ok[s] < 0) {
+      bool ok = triangle_quality(source_rest, source_F(s, 0), source_F(s, 1), source_F(s, 2)) >= q_min;
+      if (ok) {
+        source_frame[s] = triangle_frame(source_rest, source_F(s, 0), source_F(s, 1), source_F(s, 2));
+        source_frame_inv[s] = source_frame[s].inverse();  // eq. 4: V^-1 precomputed once
+        ok = source_frame_inv[s].allFinite();
+      }
+      source_ok[s] = ok ? 1 : 0;
+    }
+    return source_ok[s] == 1;
+  };
+
+  // Usable pairs grouped by target triangle.
+  std::vector<int> count(static_cast<std::size_t>(ft), 0);
+  for (std::size_t p = 0; p < correspondence.size(); ++p) {
+    const auto& pr = correspondence[p];
+    if (pr.source < 0 || pr.source >= fs || pr.target < 0 || pr.target >= ft)
+      throw CorrespondenceError("DeformationTransfer: correspondence pair " + std::to_string(p) + " (" +
+                                std::to_string(pr.source) + ", " + std::to_string(pr.target) +
+                                ") is out of range (source has " + std::to_string(fs) +
+                                " triangles, target " + std::to_string(ft) + ")");
+    const bool source_good = source_usable(pr.source);
+    if (target_ok[pr.target] && source_good) ++count[pr.target];
+  }
+  {
+    std::vector<char> seen(static_cast<std::size_t>(fs), 0), seen_t(static_cast<std::size_t>(ft), 0);
+    for (const auto& pr : correspondence) {
+      if (!seen[pr.source] && source_ok[pr.source] == 0) ++stats.degenerate_source_triangles;
+      seen[pr.source] = 1;
+    }
+    for (int t = 0; t < ft; ++t) {
+      if (!target_ok[t]) ++stats.degenerate_target_triangles;
+      else if (count[t] == 0) ++stats.unmatched_target_triangles;
+    }
+  }
+
+  std::vector<int> energy_of(static_cast<std::size_t>(ft), -1);
+  for (int t = 0; t < ft; ++t)
+    if (count[t] > 0) {
+      energy_of[t] = static_cast<int>(energy_tri.size());
+      energy_tri.push_back(t);
+    }
+  const int ne = static_cast<int>(energy_tri.size());
+  pair_start.assign(static_cast<std::size_t>(ne) + 1, 0);
+  for (int e = 0; e < ne; ++e) pair_start[e + 1] = pair_start[e] + count[energy_tri[e]];
+  pair_src.resize(static_cast<std::size_t>(pair_start[ne]));
+  {
+    std::vector<int> fill(pair_start.begin(), pair_start.end() - 1);
+    for (const auto& pr : correspondence)
+      if (energy_of[pr.target] >= 0 && source_ok[pr.source] == 1) pair_src[fill[energy_of[pr.target]]++] = pr.source;
+  }
+  stats.pairs_used = pair_start[ne];
+  if (ne == 0)
+    throw CorrespondenceError("DeformationTransfer: no usable correspondence pair (" +
+                              std::to_string(correspondence.size()) + " given; " +
+                              std::to_string(stats.degenerate_source_triangles) + " degenerate source and " +
+                              std::to_string(stats.degenerate_target_triangles) +
+                              " degenerate target triangles); give a correspondence covering the target");
+
+  // Reduced eq. 5: for each energy triangle D = [-(g1+g2); g1; g2] with
+  // G = [w1'; w2'] P, P = I - w3 w3'/|w3|^2, w_i the rows of W = V^-1.
+  energy_D.resize(static_cast<std::size_t>(ne));
+  for (int e = 0; e < ne; ++e) {
+    const int t = energy_tri[e];
+    const Eigen::Matrix3d W = triangle_frame(target_rest, target_F(t, 0), target_F(t, 1), target_F(t, 2)).inverse();
+    const Eigen::RowVector3d w3 = W.row(2);
+    const Eigen::Matrix3d P = Eigen::Matrix3d::Identity() - w3.transpose() * w3 / w3.squaredNorm();
+    const Eigen::RowVector3d g1 = W.row(0) * P, g2 = W.row(1) * P;
+    energy_D[e].row(0) = -(g1 + g2);
+    energy_D[e].row(1) = g1;
+    energy_D[e].row(2) = g2;
+  }
+
+  // Pieces of the energy (triangles sharing a vertex) and mesh components.
+  UnionFind uf_energy(nt), uf_mesh(nt);
+  std::vector<char> in_energy(static_cast<std::size_t>(nt), 0), referenced(static_cast<std::size_t>(nt), 0);
+  for (int t = 0; t < ft; ++t) {
+    const int a = target_F(t, 0), b = target_F(t, 1), c = target_F(t, 2);
+    uf_mesh.unite(a, b), uf_mesh.unite(a, c);
+    referenced[a] = referenced[b] = referenced[c] = 1;
+    if (energy_of[t] >= 0) {
+      uf_energy.unite(a, b), uf_energy.unite(a, c);
+      in_energy[a] = in_energy[b] = in_energy[c] = 1;
+    }
+  }
+  vertex_piece.assign(static_cast<std::size_t>(nt), -1);
+  vertex_comp.assign(static_cast<std::size_t>(nt), -1);
+  {
+    std::vector<int> piece_of_root(static_cast<std::size_t>(nt), -1), comp_of_root(static_cast<std::size_t>(nt), -1);
+    for (int t = 0; t < ft; ++t)
+      for (int k = 0; k < 3; ++k) {
+        const int v = target_F(t, k);
+        int& c = comp_of_root[uf_mesh.find(v)];
+        if (c < 0) c = comps++;
+        vertex_comp[v] = c;
+        if (in_energy[v]) {
+          int& p = piece_of_root[uf_energy.find(v)];
+          if (p < 0) p = pieces++;
+          vertex_piece[v] = p;
+        }
+      }
+  }
+  energy_piece.resize(static_cast<std::size_t>(ne));
+  for (int e = 0; e < ne; ++e) energy_piece[e] = vertex_piece[target_F(energy_tri[e], 0)];
+  stats.energy_components = pieces;
+
+  vertex_weight.assign(static_cast<std::size_t>(nt), 0.0);
+  piece_weight.assign(static_cast<std::size_t>(pieces), 0.0);
+  comp_weight.assign(static_cast<std::size_t>(comps), 0.0);
+  for (int e = 0; e < ne; ++e) {
+    const double k = pair_start[e + 1] - pair_start[e];
+    for (int j = 0; j < 3; ++j) vertex_weight[target_F(energy_tri[e], j)] += k / 3.0;
+    piece_weight[energy_piece[e]] += k;
+    comp_weight[vertex_comp[target_F(energy_tri[e], 0)]] += k;
+  }
+  {
+    std::vector<char> comp_has_energy(static_cast<std::size_t>(comps), 0);
+    for (int v = 0; v < nt; ++v)
+      if (vertex_piece[v] >= 0) comp_has_energy[vertex_comp[v]] = 1;
+    stats.rigid_components = static_cast<int>(std::count(comp_has_energy.begin(), comp_has_energy.end(), 0));
+  }
+
+  // Pins (the paper's vertex constraints), then one anchor per unpinned piece.
+  fixed_index.assign(static_cast<std::size_t>(nt), -1);
+  piece_pinned.assign(static_cast<std::size_t>(pieces), 0);
+  std::vector<int> pin_of(static_cast<std::size_t>(nt), -1);
+  for (std::size_t i = 0; i < options.pins.size(); ++i) {
+    const VertexPin& pin = options.pins[i];
+    if (pin.source < 0 || pin.source >= ns || pin.target < 0 || pin.target >= nt)
+      throw CorrespondenceError("DeformationTransfer: pin " + std::to_string(i) + " (" +
+                                std::to_string(pin.source) + ", " + std::to_string(pin.target) +
+                                ") is out of range (source has " + std::to_string(ns) +
+                                " vertices, target " + std::to_string(nt) + ")");
+    if (pin_of[pin.target] >= 0 && pin_of[pin.target] != pin.source)
+      throw CorrespondenceError("DeformationTransfer: target vertex " + std::to_string(pin.target) +
+                                " is pinned to source vertices " + std::to_string(pin_of[pin.target]) +
+                                " and " + std::to_string(pin.source) + "; keep one pin per target vertex");
+    if (pin_of[pin.target] >= 0) continue;
+    pin_of[pin.target] = pin.source;
+    ++stats.pins;
+    if (vertex_piece[pin.target] < 0) {
+      loose_pins.emplace_back(pin.target, pin.source);
+      continue;
+    }
+    piece_pinned[vertex_piece[pin.target]] = 1;
+    fixed_index[pin.target] = static_cast<int>(fixed_vertex.size());
+    fixed_vertex.push_back(pin.target);
+    fixed_pin_source.push_back(pin.source);
+  }
+  {
+    std::vector<char> anchored(static_cast<std::size_t>(pieces), 0);
+    for (int e = 0; e < ne; ++e) {
+      const int p = energy_piece[e];
+      if (piece_pinned[p] || anchored[p]) continue;
+      anchored[p] = 1;
+      const int v = target_F(energy_tri[e], 0);
+      fixed_index[v] = static_cast<int>(fixed_vertex.size());
+      fixed_vertex.push_back(v);
+      fixed_pin_source.push_back(-1);
+    }
+    stats.pinned_components = static_cast<int>(std::count(piece_pinned.begin(), piece_pinned.end(), 1));
+    stats.anchored_components = pieces - stats.pinned_components;
+  }
+  free_index.assign(static_cast<std::size_t>(nt), -1);
+  int nf = 0;
+  for (int v = 0; v < nt; ++v) {
+    if (vertex_piece[v] >= 0 && fixed_index[v] < 0) free_index[v] = nf++;
+    else if (vertex_piece[v] < 0 && pin_of[v] < 0) ++stats.loose_vertices;
+  }
+  stats.unknowns = nf;
+
+  // Source -> target displacement map: scale * rotation of the similarity
+  // fitted to paired rest centroids (Umeyama), used for anchors and pins.
+  if (options.displacement_map) {
+    L = *options.displacement_map;
+  } else if (stats.pairs_used >= 3) {
+    Eigen::Matrix3Xd src(3, stats.pairs_used), dst(3, stats.pairs_used);
+    Eigen::Index col = 0;
+    for (int e = 0; e < ne; ++e) {
+      const int t = energy_tri[e];
+      const Eigen::Vector3d ct =
+          (target_rest.row(target_F(t, 0)) + target_rest.row(target_F(t, 1)) + target_rest.row(target_F(t, 2))).transpose() / 3.0;
+      for (int p = pair_start[e]; p < pair_start[e + 1]; ++p, ++col) {
+        const int s = pair_src[p];
+        src.col(col) =
+            (source_rest.row(source_F(s, 0)) + source_rest.row(source_F(s, 1)) + source_rest.row(source_F(s, 2))).transpose() / 3.0;
+        dst.col(col) = ct;
+      }
+    }
+    const Eigen::Matrix4d T = Eigen::umeyama(src, dst, true);
+    const Eigen::Matrix3d sR = T.topLeftCorner<3, 3>();
+    if (sR.allFinite() && sR.determinant() > 0) L = sR;
+    else if (diag) diag->warn("DeformationTransfer: paired centroids do not fix a similarity; source displacements are used unscaled");
+  }
+  stats.displacement_map = L;
+
+  // K = sum_t k_t D_t D_t' (same matrix for x, y and z), split into the free
+  // block (factored) and the free-by-fixed block (moved to the right-hand side).
+  std::vector<Eigen::Triplet<double>> tff, tfc;
+  tff.reserve(static_cast<std::size_t>(ne) * 9);
+  for (int e = 0; e < ne; ++e) {
+    const int t = energy_tri[e];
+    const double k = pair_start[e + 1] - pair_start[e];
+    const Eigen::Matrix3d KD = k * energy_D[e] * energy_D[e].transpose();
+    for (int a = 0; a < 3; ++a) {
+      const int ra = free_index[target_F(t, a)];
+      if (ra < 0) continue;
+      for (int b = 0; b < 3; ++b) {
+        const int vb = target_F(t, b);
+        if (free_index[vb] >= 0) tff.emplace_back(ra, free_index[vb], KD(a, b));
+        else tfc.emplace_back(ra, fixed_index[vb], KD(a, b));
+      }
+    }
+  }
+  SpMat K_ff(nf, nf);
+  K_ff.setFromTriplets(tff.begin(), tff.end());
+  tff = {};
+  K_fc.resize(nf, static_cast<Eigen::Index>(fixed_vertex.size()));
+  K_fc.setFromTriplets(tfc.begin(), tfc.end());
+  stats.matrix_nonzeros = K_ff.nonZeros();
+  stats.build_seconds = seconds_since(t0);
+
+  if (diag) {
+    if (stats.degenerate_target_triangles)
+      diag->warn("DeformationTransfer: " + std::to_string(stats.degenerate_target_triangles) +
+                 " degenerate target triangles dropped from the energy");
+    if (stats.degenerate_source_triangles)
+      diag->warn("DeformationTransfer: " + std::to_string(stats.degenerate_source_triangles) +
+                 " degenerate source triangles: their pairs are dropped");
+    if (stats.unmatched_target_triangles)
+      diag->warn("DeformationTransfer: " + std::to_string(stats.unmatched_target_triangles) +
+                 " target triangles have no usable pair; their vertices follow their neighbours");
+    if (stats.rigid_components)
+      diag->warn("DeformationTransfer: " + std::to_string(stats.rigid_components) +
+                 " target components have no matched triangle and only translate");
+    if (stats.loose_vertices)
+      diag->warn("DeformationTransfer: " + std::to_string(stats.loose_vertices) +
+                 " target vertices are in no matched triangle and follow their component's translation");
+  }
+
+  if (nf == 0) return;
+  const auto t1 = Clock::now();
+  if (options.blas_threads > 0) set_blas_threads(options.blas_threads);
+  llt.compute(K_ff);
+  if (llt.info() != Eigen::Success)
+    throw SolverError("DeformationTransfer: CHOLMOD factorization of the " + std::to_string(nf) + "x" +
+                      std::to_string(nf) +
+                      " target matrix failed (not positive definite or out of memory); raise "
+                      "degenerate_quality to drop more badly shaped triangles, or check the target mesh");
+  stats.factor_seconds = seconds_since(t1);
+  stats.factor_nonzeros = static_cast<long>(llt.cholmod().lnz);
+}
+
+void DeformationTransfer::Impl::assemble_rhs(const Points& frame, Eigen::MatrixXd& B, Eigen::Index col,
+                                             Eigen::MatrixX3d& piece_delta, Eigen::Vector3d& global_delta) const {
+  const int ne = static_cast<int>(energy_tri.size());
+  piece_delta.setZero(pieces, 3);
+  global_delta.setZero();
+  for (int e = 0; e < ne; ++e) {
+    // Sum of (S_p - I) over the pairs; S_p - I = (V~ - V) V^-1 (eq. 3-4)
+    // is exactly zero where the source frame equals the rest pose.
+    Eigen::Matrix3d sum = Eigen::Matrix3d::Zero();
+    Eigen::RowVector3d centroid_shift = Eigen::RowVector3d::Zero();
+    for (int p = pair_start[e]; p < pair_start[e + 1]; ++p) {
+      const int s = pair_src[p];
+      const int a = source_F(s, 0), b = source_F(s, 1), c = source_F(s, 2);
+      sum.noalias() += (triangle_frame(frame, a, b, c) - source_frame[s]) * source_frame_inv[s];
+      centroid_shift += (frame.row(a) - source_rest.row(a)) + (frame.row(b) - source_rest.row(b)) +
+                        (frame.row(c) - source_rest.row(c));
+    }
+    piece_delta.row(energy_piece[e]) += centroid_shift / 3.0;
+    // Gradient of k_t |U_t' D_t - (S_t - I) P_t|^2: rows k_t D_t (S_t - I)'.
+    const Eigen::Matrix3d R = energy_D[e] * sum.transpose();
+    const int t = energy_tri[e];
+    for (int j = 0; j < 3; ++j) {
+      const int r = free_index[target_F(t, j)];
+      if (r < 0) continue;
+      B(r, col) += R(j, 0);
+      B(r, col + 1) += R(j, 1);
+      B(r, col + 2) += R(j, 2);
+    }
+  }
+  for (int p = 0; p < pieces; ++p) global_delta += piece_delta.row(p).transpose();
+  global_delta /= static_cast<double>(stats.pairs_used);
+  for (int p = 0; p < pieces; ++p) piece_delta.row(p) /= piece_weight[p];
+
+  if (K_fc.cols() > 0 && B.rows() > 0) {
+    Eigen::MatrixX3d Uc = Eigen::MatrixX3d::Zero(K_fc.cols(), 3);
+    bool any = false;
+    for (Eigen::Index i = 0; i < K_fc.cols(); ++i)
+      if (fixed_pin_source[i] >= 0) {
+        const int sv = fixed_pin_source[i];
+        Uc.row(i) = (L * (frame.row(sv) - source_rest.row(sv)).transpose()).transpose();
+        any = any || !Uc.row(i).isZero(0);
+      }
+    if (any) B.middleCols(col, 3).noalias() -= K_fc * Uc;
+  }
+}
+
+Points DeformationTransfer::Impl::finish(const Points& frame, const Eigen::MatrixXd& X, Eigen::Index col,
+                                         const Eigen::MatrixX3d& piece_delta,
+                                         const Eigen::Vector3d& global_delta) const {
+  const int nt = static_cast<int>(target_rest.rows());
+  Eigen::MatrixX3d U = Eigen::MatrixX3d::Zero(nt, 3);
+  for (int v = 0; v < nt; ++v) {
+    if (free_index[v] >= 0) {
+      const Eigen::Index r = free_index[v];
+      U(v, 0) = X(r, col), U(v, 1) = X(r, col + 1), U(v, 2) = X(r, col + 2);
+    } else if (fixed_index[v] >= 0 && fixed_pin_source[fixed_index[v]] >= 0) {
+      const int sv = fixed_pin_source[fixed_index[v]];
+      U.row(v) = (L * (frame.row(sv) - source_rest.row(sv)).transpose()).transpose();
+    }
+  }
+  // Anchoring: each unpinned piece is translated so that the pair-weighted
+  // mean of its triangle centroids moves by the mapped mean displacement of
+  // the corresponding source triangles.
+  Eigen::MatrixX3d achieved = Eigen::MatrixX3d::Zero(pieces, 3);
+  for (int v = 0; v < nt; ++v)
+    if (vertex_piece[v] >= 0) achieved.row(vertex_piece[v]) += vertex_weight[v] * U.row(v);
+  Eigen::MatrixX3d shift(pieces, 3);
+  for (int p = 0; p < pieces; ++p)
+    shift.row(p) = piece_pinned[p] ? Eigen::RowVector3d::Zero()
+                                   : Eigen::RowVector3d((L * piece_delta.row(p).transpose()).transpose() -
+                                                        achieved.row(p) / piece_weight[p]);
+  Eigen::MatrixX3d comp_mean = Eigen::MatrixX3d::Zero(comps, 3);
+  for (int v = 0; v < nt; ++v)
+    if (vertex_piece[v] >= 0) {
+      U.row(v) += shift.row(vertex_piece[v]);
+      comp_mean.row(vertex_comp[v]) += vertex_weight[v] * U.row(v);
+    }
+  // Loose vertices follow their component's mean motion, or the mapped mean
+  // source translation where the component has no energy triangle at all.
+  const Eigen::RowVector3d global_shift = (L * global_delta).transpose();
+  for (int c = 0; c < comps; ++c)
+    comp_mean.row(c) = comp_weight[c] > 0 ? Eigen::RowVector3d(comp_mean.row(c) / comp_weight[c]) : global_shift;
+  for (int v = 0; v < nt; ++v)
+    if (vertex_piece[v] < 0) U.row(v) = vertex_comp[v] >= 0 ? Eigen::RowVector3d(comp_mean.row(vertex_comp[v])) : global_shift;
+  for (const auto& [tv, sv] : loose_pins) U.row(tv) = (L * (frame.row(sv) - source_rest.row(sv)).transpose()).transpose();
+  return target_rest + U;
+}
+
+DeformationTransfer::DeformationTransfer(const TriMesh& source_rest, const TriMesh& target_rest,
+                                         const Correspondence& correspondence, const TransferOptions& options,
+                                         Diagnostics* diag)
+    : impl_(std::make_unique<Impl>()) {
+  check_mesh(source_rest, "source");
+  check_mesh(target_rest, "target");
+  if (!(options.degenerate_quality >= 0 && options.degenerate_quality < 1))
+    throw UsageError("DeformationTransfer: degenerate_quality must be in [0, 1), got " +
+                     std::to_string(options.degenerate_quality));
+  if (options.block_frames < 1)
+    throw UsageError("DeformationTransfer: block_frames must be at least 1, got " + std::to_string(options.block_frames));
+  if (options.displacement_map && !options.displacement_map->allFinite())
+    throw UsageError("DeformationTransfer: displacement_map is not finite");
+  impl_->options = options;
+  impl_->source_rest = source_rest.V;
+  impl_->source_F = source_rest.F;
+  impl_->target_rest = target_rest.V;
+  impl_->target_F = target_rest.F;
+  impl_->build(correspondence, diag);
+}
+
+DeformationTransfer::~DeformationTransfer() = default;
+DeformationTransfer::DeformationTransfer(DeformationTransfer&&) noexcept = default;
+DeformationTransfer& DeformationTransfer::operator=(DeformationTransfer&&) noexcept = default;
+
+const TransferStats& DeformationTransfer::stats() const { return impl_->stats; }
+
+Points DeformationTransfer::solve(const Points& source_frame) const {
+  return solve(std::vector<Points>{source_frame}).front();
+}
+
+std::vector<Points> DeformationTransfer::solve(const std::vector<Points>& source_frames, Diagnostics* diag) const {
+  const Impl& m = *impl_;
+  for (std::size_t i = 0; i < source_frames.size(); ++i) {
+    if (source_frames[i].rows() != m.source_rest.rows())
+      throw InputError("DeformationTransfer::solve: frame " + std::to_string(i) + " has " +
+                       std::to_string(source_frames[i].rows()) + " vertices, the source rest mesh " +
+                       std::to_string(m.source_rest.rows()));
+    if (!source_frames[i].allFinite())
+      throw InputError("DeformationTransfer::solve: frame " + std::to_string(i) + " has non-finite positions");
+  }
+  std::lock_guard lock(impl_->solve_mutex);
+  const int total = static_cast<int>(source_frames.size());
+  const int threads = m.options.threads > 0 ? m.options.threads
+                                            : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const Eigen::Index nf = m.stats.unknowns;
+  std::vector<Points> out(source_frames.size());
+  for (int first = 0; first < total; first += m.options.block_frames) {
+    Diagnostics::check_interrupt();
+    const int count = std::min(m.options.block_frames, total - first);
+    Eigen::MatrixXd B = Eigen::MatrixXd::Zero(nf, 3 * count);
+    std::vector<Eigen::MatrixX3d> piece_delta(static_cast<std::size_t>(count));
+    std::vector<Eigen::Vector3d> global_delta(static_cast<std::size_t>(count));
+    parallel_for(count, threads, [&](int j) {
+      m.assemble_rhs(source_frames[first + j], B, 3 * j, piece_delta[j], global_delta[j]);
+    });
+    Eigen::MatrixXd X;
+    if (nf > 0) {
+      X = impl_->llt.solve(B);  // K factored once; all frames of the block in one back-substitution
+      if (impl_->llt.info() != Eigen::Success || !X.allFinite())
+        throw SolverError("DeformationTransfer::solve: CHOLMOD back-substitution failed for frames " +
+                          std::to_string(first) + ".." + std::to_string(first + count - 1) +
+                          " (out of memory or ill-conditioned target); lower block_frames or raise "
+                          "degenerate_quality");
+    }
+    parallel_for(count, threads, [&](int j) {
+      out[first + j] = m.finish(source_frames[first + j], X, 3 * j, piece_delta[j], global_delta[j]);
+    });
+    if (diag) diag->progress("transfer", first + count, total);
+  }
+  return out;
+}
+
+}  // namespace dtx
