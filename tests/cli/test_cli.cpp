@@ -1,0 +1,139 @@
+#include <catch2/catch.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include "common/run_command.h"
+#include "dtx/atomic_file.h"
+
+namespace fs = std::filesystem;
+using Catch::Matchers::Contains;
+using dtx::test::dtx;
+using dtx::test::quote;
+using dtx::test::run;
+using nlohmann::json;
+
+namespace {
+const std::string kData = DTX_SHARED_DATA;
+const std::string kSamples = std::string(DTX_SOURCE_DIR) + "/samples/";
+}  // namespace
+
+TEST_CASE("--version and --help with examples on every subcommand") {
+  const auto v = run(dtx() + " --version");
+  CHECK(v.code == 0);
+  CHECK_THAT(v.out, Contains("dtx 0."));
+  const auto h = run(dtx() + " --help");
+  CHECK(h.code == 0);
+  for (const char* sub : {"retarget", "correspond", "inspect", "batch", "preview"}) {
+    CHECK_THAT(h.out, Contains(sub));
+    const auto s = run(dtx() + " " + sub + " --help");
+    CHECK(s.code == 0);
+    CHECK_THAT(s.out, Contains("Example") && Contains(std::string("dtx ") + sub));
+  }
+}
+
+TEST_CASE("usage errors exit 2 with a message") {
+  CHECK(run(dtx()).code == 2);
+  CHECK(run(dtx() + " retarget a.obj b.obj").code == 2);  // -o missing
+  CHECK(run(dtx() + " retarget a.obj b.obj -o x.glb --mode sideways").code == 2);
+  const auto ext = run(dtx() + " retarget a.obj b.obj -o out.fbx");
+  CHECK(ext.code == 2);
+  CHECK_THAT(ext.err, Contains("error: ") && Contains(".glb or .gltf"));
+  const auto both = run(dtx() + " retarget a.obj b.obj -o x.glb --markers m.json --correspondence c.dtxcorr");
+  CHECK(both.code == 2);
+  CHECK_THAT(both.err, Contains("exclude"));
+}
+
+TEST_CASE("unreadable input exits 3 naming the file, and writes no output") {
+  const fs::path dir = dtx::test::fresh_dir("cli-input");
+  const std::string out = (dir / "o.glb").string();
+  const auto r = run(dtx() + " retarget " + quote((dir / "missing.obj").string()) + " " +
+                     quote(kData + "/sumner/camel-reference.obj") + " -o " + quote(out));
+  CHECK(r.code == 3);
+  CHECK_THAT(r.err, Contains("missing.obj"));
+  CHECK(!fs::exists(out));
+  const auto frames = run(dtx() + " retarget " + quote(kData + "/sumner/horse-reference.obj") + " " +
+                          quote(kData + "/sumner/horse-reference.obj") + " --source-frames " +
+                          quote(kData + "/sumner/camel-reference.obj") + " -o " + quote(out));
+  CHECK(frames.code == 3);
+  CHECK_THAT(frames.err, Contains("camel-reference.obj") && Contains("vertices"));
+  CHECK(!fs::exists(out));
+}
+
+TEST_CASE("different topology without markers is a correspondence error (exit 5), no output") {
+  const fs::path dir = dtx::test::fresh_dir("cli-corr");
+  const std::string out = (dir / "o.glb").string();
+  const auto r = run(dtx() + " retarget " + quote(kData + "/sumner/horse-reference.obj") + " " +
+                     quote(kData + "/sumner/camel-reference.obj") + " --source-frames " +
+                     quote(kData + "/sumner/horse-poses/horse-01.obj") + " -o " + quote(out));
+  CHECK(r.code == 5);
+  CHECK_THAT(r.err, Contains("--markers"));
+  CHECK(!fs::exists(out));
+}
+
+TEST_CASE("inspect --json gives the counts of real files") {
+  const auto r = run(dtx() + " inspect --json " + quote(kData + "/gltf/CesiumMan/CesiumMan.glb"));
+  REQUIRE(r.code == 0);
+  const json j = json::parse(r.out);
+  CHECK(j["meshes"][0]["primitives"][0]["vertices"] == 3273);
+  CHECK(j["meshes"][0]["primitives"][0]["triangles"] == 4672);
+  CHECK(j["skins"][0]["joints"] == 19);
+  CHECK(j["animations"].size() == 1);
+  const auto obj = run(dtx() + " inspect --json " + quote(kData + "/sumner/camel-reference.obj"));
+  REQUIRE(obj.code == 0);
+  const json o = json::parse(obj.out);
+  CHECK(o["meshes"][0]["primitives"][0]["vertices"] == 21887);
+  CHECK(o["meshes"][0]["primitives"][0]["triangles"] == 43814);
+  const auto text = run(dtx() + " inspect " + quote(kData + "/gltf/AnimatedMorphCube/AnimatedMorphCube.gltf"));
+  CHECK(text.code == 0);
+  CHECK_THAT(text.out, Contains("2 morph targets"));
+}
+
+TEST_CASE("horse self-transfer from OBJ: valid GLB, one OBJ per frame, a report") {
+  const fs::path dir = dtx::test::fresh_dir("cli-horse");
+  std::string frames;
+  for (int i = 1; i <= 10; ++i) {
+    char name[64];
+    std::snprintf(name, sizeof name, "/sumner/horse-poses/horse-%02d.obj", i);
+    frames += " " + quote(kData + name);
+  }
+  const std::string out = (dir / "horse.glb").string(), rep = (dir / "report.json").string();
+  const auto r = run(dtx() + " -q retarget " + quote(kData + "/sumner/horse-reference.obj") + " " +
+                     quote(kData + "/sumner/horse-reference.obj") + " --source-frames" + frames + " -o " + quote(out) +
+                     " --frames-obj " + quote((dir / "frames").string()) + " --report " + quote(rep));
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  CHECK(r.err.empty());  // -q
+  const auto v = dtx::test::validate_gltf(out);
+  INFO(v.out);
+  CHECK(v.code == 0);
+  std::vector<std::string> objs;
+  for (const auto& e : fs::directory_iterator(dir / "frames")) objs.push_back(e.path().filename().string());
+  std::sort(objs.begin(), objs.end());
+  REQUIRE(objs.size() == 10);
+  CHECK(objs.front() == "frame_0000.obj");
+  CHECK(objs.back() == "frame_0009.obj");
+  const json j = json::parse(dtx::read_file(rep));
+  CHECK(j["status"] == "ok");
+  CHECK(j["counts"]["frames"] == 10);
+  CHECK(j["inputs"][0]["hash"].get<std::string>().size() == 32);
+  CHECK(j["timings"].size() >= 5);
+}
+
+TEST_CASE("samples: retarget with markers and preview sheet") {
+  const fs::path dir = dtx::test::fresh_dir("cli-samples");
+  const std::string out = (dir / "wave.glb").string();
+  const auto r = run(dtx() + " -q retarget " + quote(kSamples + "source.gltf") + " " + quote(kSamples + "target.gltf") +
+                     " --markers " + quote(kSamples + "markers.json") + " -o " + quote(out));
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  CHECK(dtx::test::validate_gltf(out).code == 0);
+  const std::string png = (dir / "sheet.png").string();
+  const auto p = run(dtx() + " -q preview " + quote(out) + " --source " + quote(kSamples + "source.gltf") +
+                     " --frames 0,6,12 --size 96x72 -o " + quote(png));
+  INFO(p.err);
+  REQUIRE(p.code == 0);
+  CHECK(dtx::read_file(png).substr(1, 3) == "PNG");
+  const auto bad = run(dtx() + " preview " + quote(out) + " --frames 0,999 -o " + quote(png));
+  CHECK(bad.code == 2);
+  CHECK_THAT(bad.err, Contains("999"));
+}
