@@ -1,0 +1,60 @@
+#include "write/basis.h"
+
+#include <Eigen/Eigenvalues>
+
+namespace dtx {
+
+namespace {
+// worst per-vertex distance of D - D * W * W^T (W: F by k, orthonormal columns)
+double worst_error(const Eigen::MatrixXd& D, const Eigen::MatrixXd& W) {
+  const Eigen::MatrixXd R = D - (D * W) * W.transpose();
+  double worst = 0;
+  for (Eigen::Index v = 0; v < R.rows(); v += 3)
+    for (Eigen::Index f = 0; f < R.cols(); ++f)
+      worst = std::max(worst, R.block(v, f, 3, 1).squaredNorm());
+  return std::sqrt(worst);
+}
+}  // namespace
+
+DeltaBasis fit_basis(const Eigen::MatrixXd& D, double max_error) {
+  const Eigen::Index F = D.cols();
+  DeltaBasis out;
+  if (F == 0) return out;
+  const Eigen::MatrixXd G = D.transpose() * D;
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(G);
+  // descending order
+  const Eigen::VectorXd lambda = eig.eigenvalues().reverse();
+  const Eigen::MatrixXd V = eig.eigenvectors().rowwise().reverse();
+  const double top = std::max(lambda(0), 0.0);
+  Eigen::Index rank = 0;
+  while (rank < F && lambda(rank) > top * 1e-24 && lambda(rank) > 0) ++rank;
+  rank = std::max<Eigen::Index>(rank, 1);
+
+  // smallest k in [1, rank] meeting the bound (binary search; the error is
+  // non-increasing in k up to round-off)
+  Eigen::Index lo = 1, hi = rank;
+  double hi_error = worst_error(D, V.leftCols(hi));
+  if (hi_error <= max_error) {
+    while (lo < hi) {
+      Eigen::Index mid = (lo + hi) / 2;
+      double e = worst_error(D, V.leftCols(mid));
+      if (e <= max_error) { hi = mid; hi_error = e; }
+      else lo = mid + 1;
+    }
+  }
+  const Eigen::Index k = hi;
+  const Eigen::MatrixXd W = V.leftCols(k);
+  out.vectors = D * W;       // U * Sigma
+  out.coefficients = W;      // frame f = (D W) W^T e_f
+  out.error = hi_error;
+  for (Eigen::Index j = 0; j < k; ++j) {
+    double m = out.coefficients.col(j).cwiseAbs().maxCoeff();
+    if (m > 0) {
+      out.coefficients.col(j) /= m;
+      out.vectors.col(j) *= m;
+    }
+  }
+  return out;
+}
+
+}  // namespace dtx

@@ -1,0 +1,209 @@
+#include "write/buffer_builder.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+#include "write/accessor_io.h"
+
+namespace dtx {
+
+namespace {
+std::size_t pad4(std::size_t n) { return (n + 3) & ~std::size_t(3); }
+
+int index_type_for(std::size_t max_index) {
+  if (max_index <= 0xFF) return TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE;
+  if (max_index <= 0xFFFF) return TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT;
+  return TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT;
+}
+
+void put_index(std::vector<unsigned char>& out, std::size_t i, int type) {
+  unsigned char b[4];
+  int n = component_size(type);
+  if (n == 1) b[0] = uint8_t(i);
+  else if (n == 2) { uint16_t v = uint16_t(i); std::memcpy(b, &v, 2); }
+  else { uint32_t v = uint32_t(i); std::memcpy(b, &v, 4); }
+  out.insert(out.end(), b, b + n);
+}
+}  // namespace
+
+int BufferBuilder::add_view(const unsigned char* bytes, std::size_t n, int target, std::size_t stride) {
+  data_.resize(pad4(data_.size()), 0);
+  tinygltf::BufferView bv;
+  bv.buffer = 0;
+  bv.byteOffset = data_.size();
+  bv.byteLength = n;
+  bv.byteStride = stride;
+  bv.target = target;
+  data_.insert(data_.end(), bytes, bytes + n);
+  model_.bufferViews.push_back(bv);
+  return int(model_.bufferViews.size()) - 1;
+}
+
+int BufferBuilder::add_accessor(const std::vector<unsigned char>& packed, std::size_t count, int component_type,
+                                int type, bool normalized, int target) {
+  const std::size_t element = std::size_t(component_size(component_type)) * component_count(type);
+  tinygltf::Accessor a;
+  a.componentType = component_type;
+  a.type = type;
+  a.count = count;
+  a.normalized = normalized;
+  a.byteOffset = 0;
+  a.sparse.isSparse = false;
+  if (target == TINYGLTF_TARGET_ARRAY_BUFFER && element % 4 != 0) {
+    const std::size_t stride = pad4(element);
+    std::vector<unsigned char> strided(count * stride, 0);
+    for (std::size_t i = 0; i < count; ++i)
+      std::memcpy(strided.data() + i * stride, packed.data() + i * element, element);
+    a.bufferView = add_view(strided.data(), strided.size(), target, stride);
+  } else {
+    a.bufferView = add_view(packed.data(), packed.size(), target);
+  }
+  model_.accessors.push_back(a);
+  return int(model_.accessors.size()) - 1;
+}
+
+int BufferBuilder::add_floats(const Eigen::MatrixXd& rows, int type, int target, bool min_max) {
+  const Eigen::MatrixXf f = rows.cast<float>();
+  std::vector<unsigned char> packed(std::size_t(f.size()) * 4);
+  for (Eigen::Index i = 0; i < f.rows(); ++i)
+    for (Eigen::Index c = 0; c < f.cols(); ++c)
+      std::memcpy(packed.data() + (i * f.cols() + c) * 4, &f(i, c), 4);
+  int idx = add_accessor(packed, std::size_t(f.rows()), TINYGLTF_COMPONENT_TYPE_FLOAT, type, false, target);
+  if (min_max) {
+    tinygltf::Accessor& a = model_.accessors[idx];
+    a.minValues.assign(f.cols(), 0.0);
+    a.maxValues.assign(f.cols(), 0.0);
+    for (Eigen::Index c = 0; c < f.cols(); ++c) {
+      a.minValues[c] = f.rows() ? double(f.col(c).minCoeff()) : 0.0;
+      a.maxValues[c] = f.rows() ? double(f.col(c).maxCoeff()) : 0.0;
+    }
+  }
+  return idx;
+}
+
+DeltaResult BufferBuilder::add_delta(const Eigen::MatrixX3d& delta, const DeltaFormat& format) {
+  const int ct = format.component_type;
+  const int cs = component_size(ct);
+  const bool normalized = ct != TINYGLTF_COMPONENT_TYPE_FLOAT;
+  const double qmax = ct == TINYGLTF_COMPONENT_TYPE_SHORT ? 32767.0 : 127.0;
+  const std::size_t n = std::size_t(delta.rows()), element = std::size_t(cs) * 3;
+
+  // stored element bytes, the stored values (for min/max) and non-zero rows
+  std::vector<unsigned char> packed(n * element);
+  Eigen::MatrixX3d stored(delta.rows(), 3);
+  std::vector<std::size_t> nonzero;
+  for (std::size_t i = 0; i < n; ++i) {
+    bool nz = false;
+    for (int c = 0; c < 3; ++c) {
+      unsigned char* p = packed.data() + i * element + c * cs;
+      if (!normalized) {
+        float v = float(delta(Eigen::Index(i), c));
+        std::memcpy(p, &v, 4);
+        stored(Eigen::Index(i), c) = v;
+        nz |= v != 0.0f;
+      } else {
+        double q = std::round(std::clamp(delta(Eigen::Index(i), c), -1.0, 1.0) * qmax);
+        if (cs == 2) { int16_t v = int16_t(q); std::memcpy(p, &v, 2); }
+        else { int8_t v = int8_t(q); std::memcpy(p, &v, 1); }
+        stored(Eigen::Index(i), c) = q;  // min/max of normalized accessors are the stored integers
+        nz |= q != 0.0;
+      }
+    }
+    if (nz) nonzero.push_back(i);
+  }
+
+  DeltaResult result;
+  tinygltf::Accessor a;
+  a.componentType = ct;
+  a.type = TINYGLTF_TYPE_VEC3;
+  a.count = n;
+  a.normalized = normalized;
+  a.byteOffset = 0;
+  a.bufferView = -1;
+  a.sparse.isSparse = false;
+  if (format.min_max) {
+    a.minValues.assign(3, 0.0);
+    a.maxValues.assign(3, 0.0);
+    if (n) {
+      for (int c = 0; c < 3; ++c) {
+        a.minValues[c] = stored.col(c).minCoeff();
+        a.maxValues[c] = stored.col(c).maxCoeff();
+      }
+    }
+  }
+
+  const std::size_t dense_bytes = n * pad4(element);
+  const int itype = index_type_for(n ? n - 1 : 0);
+  const std::size_t sparse_bytes =
+      pad4(nonzero.size() * std::size_t(component_size(itype))) + pad4(nonzero.size() * element);
+  if (nonzero.empty()) {
+    result.zero = true;  // an accessor without buffer view reads as zeros
+  } else if (format.allow_sparse && sparse_bytes < dense_bytes) {
+    std::vector<unsigned char> idx, val;
+    for (std::size_t i : nonzero) {
+      put_index(idx, i, itype);
+      val.insert(val.end(), packed.begin() + i * element, packed.begin() + (i + 1) * element);
+    }
+    a.sparse.isSparse = true;
+    a.sparse.count = int(nonzero.size());
+    a.sparse.indices.bufferView = add_view(idx.data(), idx.size());
+    a.sparse.indices.byteOffset = 0;
+    a.sparse.indices.componentType = itype;
+    a.sparse.values.bufferView = add_view(val.data(), val.size());
+    a.sparse.values.byteOffset = 0;
+    result.sparse = true;
+  } else {
+    const std::size_t stride = pad4(element);
+    std::vector<unsigned char> strided(n * stride, 0);
+    for (std::size_t i = 0; i < n; ++i) std::memcpy(strided.data() + i * stride, packed.data() + i * element, element);
+    a.bufferView = add_view(strided.data(), strided.size(), TINYGLTF_TARGET_ARRAY_BUFFER, stride == element ? 0 : stride);
+  }
+  model_.accessors.push_back(a);
+  result.accessor = int(model_.accessors.size()) - 1;
+  return result;
+}
+
+DeltaResult BufferBuilder::add_scalars(const std::vector<float>& values, bool allow_sparse) {
+  std::vector<std::size_t> nonzero;
+  for (std::size_t i = 0; i < values.size(); ++i)
+    if (values[i] != 0.0f) nonzero.push_back(i);
+  const int itype = index_type_for(values.empty() ? 0 : values.size() - 1);
+  const std::size_t dense_bytes = values.size() * 4;
+  const std::size_t sparse_bytes = pad4(nonzero.size() * std::size_t(component_size(itype))) + nonzero.size() * 4;
+  tinygltf::Accessor a;
+  a.componentType = TINYGLTF_COMPONENT_TYPE_FLOAT;
+  a.type = TINYGLTF_TYPE_SCALAR;
+  a.count = values.size();
+  a.normalized = false;
+  a.byteOffset = 0;
+  a.bufferView = -1;
+  a.sparse.isSparse = false;
+  DeltaResult result;
+  if (nonzero.empty()) {
+    result.zero = true;
+  } else if (allow_sparse && sparse_bytes < dense_bytes) {
+    std::vector<unsigned char> idx, val;
+    for (std::size_t i : nonzero) {
+      put_index(idx, i, itype);
+      const unsigned char* p = reinterpret_cast<const unsigned char*>(&values[i]);
+      val.insert(val.end(), p, p + 4);
+    }
+    a.sparse.isSparse = true;
+    a.sparse.count = int(nonzero.size());
+    a.sparse.indices.bufferView = add_view(idx.data(), idx.size());
+    a.sparse.indices.byteOffset = 0;
+    a.sparse.indices.componentType = itype;
+    a.sparse.values.bufferView = add_view(val.data(), val.size());
+    a.sparse.values.byteOffset = 0;
+    result.sparse = true;
+  } else {
+    a.bufferView = add_view(reinterpret_cast<const unsigned char*>(values.data()), values.size() * 4);
+  }
+  model_.accessors.push_back(a);
+  result.accessor = int(model_.accessors.size()) - 1;
+  return result;
+}
+
+}  // namespace dtx

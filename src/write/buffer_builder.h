@@ -1,0 +1,55 @@
+#pragma once
+// Internal: appends buffer views and accessors to the single output buffer.
+
+#include <cstddef>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "read/tinygltf.h"
+
+namespace dtx {
+
+//! How a delta (or any VEC3 vertex attribute) is stored.
+struct DeltaFormat {
+  int component_type = TINYGLTF_COMPONENT_TYPE_FLOAT;  //!< FLOAT, or SHORT/BYTE normalized
+  bool allow_sparse = true;
+  bool min_max = false;  //!< write exact min/max (required for POSITION)
+};
+
+struct DeltaResult {
+  int accessor = -1;
+  bool sparse = false;
+  bool zero = false;  //!< all zero: no data written
+};
+
+class BufferBuilder {
+ public:
+  explicit BufferBuilder(tinygltf::Model& model) : model_(model) {}
+
+  //! A new buffer view over a copy of bytes, started on a 4-byte boundary.
+  int add_view(const unsigned char* bytes, std::size_t n, int target = 0, std::size_t stride = 0);
+
+  //! An accessor over tightly packed element bytes. Vertex attributes
+  //! (target ARRAY_BUFFER) get elements padded to 4-byte strides.
+  int add_accessor(const std::vector<unsigned char>& packed, std::size_t count, int component_type, int type,
+                   bool normalized, int target);
+
+  //! Float accessor from rows (count by components), min/max optional and exact.
+  int add_floats(const Eigen::MatrixXd& rows, int type, int target, bool min_max);
+
+  //! VEC3 delta accessor (values already divided by any quantization scale,
+  //! so normalized formats take them in [-1, 1]); sparse when allowed and smaller.
+  DeltaResult add_delta(const Eigen::MatrixX3d& delta, const DeltaFormat& format);
+
+  //! SCALAR float accessor (animation weights), sparse when allowed and smaller.
+  DeltaResult add_scalars(const std::vector<float>& values, bool allow_sparse);
+
+  std::vector<unsigned char>& data() { return data_; }
+
+ private:
+  tinygltf::Model& model_;
+  std::vector<unsigned char> data_;
+};
+
+}  // namespace dtx

@@ -1,0 +1,88 @@
+#include "write/morph_normals.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <numeric>
+
+namespace dtx {
+
+std::vector<int> weld_by_position(const Points& V, double tolerance) {
+  const int n = int(V.rows());
+  std::vector<int> map(n);
+  std::iota(map.begin(), map.end(), 0);
+  if (n == 0) return map;
+  const double cell = tolerance > 0 ? tolerance : 1e-30;
+  std::vector<std::array<long long, 3>> key(n);
+  for (int i = 0; i < n; ++i)
+    for (int c = 0; c < 3; ++c) key[i][c] = (long long)std::llround(V(i, c) / cell);
+  std::vector<int> order(n);
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return key[a] < key[b]; });
+  for (int i = 1; i < n; ++i)
+    if (key[order[i]] == key[order[i - 1]]) map[order[i]] = map[order[i - 1]];
+  return map;
+}
+
+NormalRotator::NormalRotator(const TriMesh& rest, const Eigen::MatrixX3d& normals, double tolerance) {
+  const int nv = int(rest.V.rows()), nf = int(rest.F.rows());
+  const std::vector<int> weld = weld_by_position(rest.V, tolerance);
+  F_.resize(nf, 3);
+  for (int f = 0; f < nf; ++f)
+    for (int c = 0; c < 3; ++c) F_(f, c) = weld[rest.F(f, c)];
+
+  // face area normals at rest and the faces around each welded vertex / original vertex
+  Eigen::MatrixX3d area(nf, 3);
+  std::vector<std::vector<int>> around(nv), own(nv);
+  for (int f = 0; f < nf; ++f) {
+    const Eigen::Vector3d a = rest.V.row(rest.F(f, 0)), b = rest.V.row(rest.F(f, 1)), c = rest.V.row(rest.F(f, 2));
+    area.row(f) = (b - a).cross(c - a);
+    for (int k = 0; k < 3; ++k) {
+      own[rest.F(f, k)].push_back(f);
+      if (F_(f, k) != F_(f, (k + 1) % 3) && F_(f, k) != F_(f, (k + 2) % 3)) around[F_(f, k)].push_back(f);
+    }
+  }
+
+  const double flat_cos = std::cos(2.0 * M_PI / 180.0), crease_cos = std::cos(60.0 * M_PI / 180.0);
+  start_.assign(nv + 1, 0);
+  rest_sum_.setZero(nv, 3);
+  for (int v = 0; v < nv; ++v) {
+    const Eigen::Vector3d n = normals.row(v);
+    auto unit_dot = [&](int f) {
+      double l = area.row(f).norm();
+      return l > 0 ? area.row(f).dot(n) / l : -2.0;
+    };
+    std::vector<int> set;
+    if (n.squaredNorm() > 0) {
+      bool flat = !own[v].empty();
+      for (int f : own[v]) flat = flat && unit_dot(f) >= flat_cos;
+      if (flat) set = own[v];
+      else
+        for (int f : around[weld[v]])
+          if (unit_dot(f) >= crease_cos) set.push_back(f);
+    }
+    if (set.empty()) set = around[weld[v]];
+    for (int f : set) rest_sum_.row(v) += area.row(f);
+    faces_.insert(faces_.end(), set.begin(), set.end());
+    start_[v + 1] = int(faces_.size());
+  }
+}
+
+std::vector<Eigen::Quaterniond> NormalRotator::rotations(const Points& deformed) const {
+  const int nf = int(F_.rows()), nv = int(rest_sum_.rows());
+  Eigen::MatrixX3d area(nf, 3);
+  for (int f = 0; f < nf; ++f) {
+    const Eigen::Vector3d a = deformed.row(F_(f, 0)), b = deformed.row(F_(f, 1)), c = deformed.row(F_(f, 2));
+    area.row(f) = (b - a).cross(c - a);
+  }
+  std::vector<Eigen::Quaterniond> out(nv, Eigen::Quaterniond::Identity());
+  for (int v = 0; v < nv; ++v) {
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    for (int k = start_[v]; k < start_[v + 1]; ++k) sum += area.row(faces_[k]);
+    const Eigen::Vector3d r = rest_sum_.row(v);
+    if (r.squaredNorm() > 0 && sum.squaredNorm() > 0) out[v] = Eigen::Quaterniond::FromTwoVectors(r, sum);
+  }
+  return out;
+}
+
+}  // namespace dtx

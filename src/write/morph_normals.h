@@ -1,0 +1,38 @@
+#pragma once
+// Internal: normals (and tangents) that follow a deformation. Each original
+// vertex's normal is rotated by the rotation taking the area-weighted normal
+// of a set of its triangles at rest to the same sum when deformed. The set is
+// the vertex's own triangles when it is flat-shaded (its normal equals theirs),
+// else the triangles around its welded position whose rest normals lie within
+// 60 degrees of its normal, so seam-split copies keep their own normals and
+// creases stay sharp.
+
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "dtx/mesh.h"
+
+namespace dtx {
+
+//! Vertex indices merged where positions agree within tolerance (absolute):
+//! #V entries, the smallest original index of each group.
+std::vector<int> weld_by_position(const Points& V, double tolerance);
+
+class NormalRotator {
+ public:
+  //! rest: the mesh at rest (unwelded); normals: #V by 3 unit rest normals
+  //! in the same space (zero rows: no normal); tolerance: absolute weld tolerance.
+  NormalRotator(const TriMesh& rest, const Eigen::MatrixX3d& normals, double tolerance);
+
+  //! One rotation per vertex taking rest to `deformed` (#V by 3).
+  std::vector<Eigen::Quaterniond> rotations(const Points& deformed) const;
+
+ private:
+  Triangles F_;  // welded
+  std::vector<int> start_, faces_;  // per vertex: faces_[start_[v] .. start_[v+1])
+  Eigen::MatrixX3d rest_sum_;       // per vertex: area-weighted rest normal of its set
+};
+
+}  // namespace dtx
