@@ -1,0 +1,271 @@
+#include "read/gltf_accessor.h"
+
+#include <algorithm>
+#include <cstring>
+
+#include "dtx/error.h"
+
+namespace dtx {
+
+namespace {
+
+using u128 = unsigned __int128;
+
+template <class T>
+T load(const unsigned char* p) {
+  T v;
+  std::memcpy(&v, p, sizeof v);  // glTF data is little-endian, as is every target dtx builds for
+  return v;
+}
+
+double component_value(const unsigned char* p, int component_type, bool normalized) {
+  switch (component_type) {
+    case TINYGLTF_COMPONENT_TYPE_BYTE: {
+      const double c = load<std::int8_t>(p);
+      return normalized ? std::max(c / 127.0, -1.0) : c;
+    }
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: {
+      const double c = load<std::uint8_t>(p);
+      return normalized ? c / 255.0 : c;
+    }
+    case TINYGLTF_COMPONENT_TYPE_SHORT: {
+      const double c = load<std::int16_t>(p);
+      return normalized ? std::max(c / 32767.0, -1.0) : c;
+    }
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: {
+      const double c = load<std::uint16_t>(p);
+      return normalized ? c / 65535.0 : c;
+    }
+    case TINYGLTF_COMPONENT_TYPE_INT:
+      return load<std::int32_t>(p);
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: {
+      const double c = load<std::uint32_t>(p);
+      return normalized ? c / 4294967295.0 : c;
+    }
+    case TINYGLTF_COMPONENT_TYPE_FLOAT:
+      return load<float>(p);
+    case TINYGLTF_COMPONENT_TYPE_DOUBLE:
+      return load<double>(p);
+  }
+  return 0.0;
+}
+
+std::string component_name(int component_type) {
+  switch (component_type) {
+    case TINYGLTF_COMPONENT_TYPE_BYTE: return "BYTE";
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: return "UNSIGNED_BYTE";
+    case TINYGLTF_COMPONENT_TYPE_SHORT: return "SHORT";
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: return "UNSIGNED_SHORT";
+    case TINYGLTF_COMPONENT_TYPE_INT: return "INT";
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: return "UNSIGNED_INT";
+    case TINYGLTF_COMPONENT_TYPE_FLOAT: return "FLOAT";
+    case TINYGLTF_COMPONENT_TYPE_DOUBLE: return "DOUBLE";
+  }
+  return "component type " + std::to_string(component_type);
+}
+
+// Matrix columns start on 4-byte boundaries (glTF 2.0 §3.6.2.4).
+struct ElementLayout {
+  std::size_t size = 0;        // bytes per element
+  int columns = 1;             // 1 for non-matrix types
+  int rows = 1;                // components per column
+  std::size_t column_stride = 0;
+};
+
+ElementLayout element_layout(int type, int component_size) {
+  ElementLayout l;
+  const int n = gltf_type_components(type);
+  if (type == TINYGLTF_TYPE_MAT2 || type == TINYGLTF_TYPE_MAT3 || type == TINYGLTF_TYPE_MAT4) {
+    l.columns = l.rows = type == TINYGLTF_TYPE_MAT2 ? 2 : type == TINYGLTF_TYPE_MAT3 ? 3 : 4;
+    l.column_stride = (std::size_t(l.rows * component_size) + 3) / 4 * 4;
+    l.size = l.column_stride * std::size_t(l.columns);
+  } else {
+    l.rows = n;
+    l.column_stride = std::size_t(n * component_size);
+    l.size = l.column_stride;
+  }
+  return l;
+}
+
+}  // namespace
+
+int gltf_type_components(int type) {
+  switch (type) {
+    case TINYGLTF_TYPE_SCALAR: return 1;
+    case TINYGLTF_TYPE_VEC2: return 2;
+    case TINYGLTF_TYPE_VEC3: return 3;
+    case TINYGLTF_TYPE_VEC4: return 4;
+    case TINYGLTF_TYPE_MAT2: return 4;
+    case TINYGLTF_TYPE_MAT3: return 9;
+    case TINYGLTF_TYPE_MAT4: return 16;
+  }
+  return 0;
+}
+
+int gltf_component_size(int component_type) {
+  switch (component_type) {
+    case TINYGLTF_COMPONENT_TYPE_BYTE:
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: return 1;
+    case TINYGLTF_COMPONENT_TYPE_SHORT:
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: return 2;
+    case TINYGLTF_COMPONENT_TYPE_INT:
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT:
+    case TINYGLTF_COMPONENT_TYPE_FLOAT: return 4;
+    case TINYGLTF_COMPONENT_TYPE_DOUBLE: return 8;
+  }
+  return 0;
+}
+
+std::string gltf_type_name(int type) {
+  switch (type) {
+    case TINYGLTF_TYPE_SCALAR: return "SCALAR";
+    case TINYGLTF_TYPE_VEC2: return "VEC2";
+    case TINYGLTF_TYPE_VEC3: return "VEC3";
+    case TINYGLTF_TYPE_VEC4: return "VEC4";
+    case TINYGLTF_TYPE_MAT2: return "MAT2";
+    case TINYGLTF_TYPE_MAT3: return "MAT3";
+    case TINYGLTF_TYPE_MAT4: return "MAT4";
+  }
+  return "type " + std::to_string(type);
+}
+
+void AccessorReader::fail(const std::string& what, const std::string& problem) const {
+  throw InputError(file_ + ": " + (what.empty() ? "" : what + ": ") + problem);
+}
+
+const tinygltf::Accessor& AccessorReader::accessor(int index, const std::string& what) const {
+  if (index < 0 || std::size_t(index) >= model_.accessors.size())
+    fail(what, "accessor " + std::to_string(index) + " does not exist (" +
+                   std::to_string(model_.accessors.size()) + " accessors)");
+  return model_.accessors[std::size_t(index)];
+}
+
+void AccessorReader::read_elements(int buffer_view, std::size_t byte_offset, std::size_t count, int type,
+                                   int component_type, bool normalized, bool allow_stride,
+                                   const std::string& what, const std::string& label, double* out) const {
+  const int cs = gltf_component_size(component_type);
+  const int n = gltf_type_components(type);
+  if (buffer_view < 0 || std::size_t(buffer_view) >= model_.bufferViews.size())
+    fail(what, label + " buffer view " + std::to_string(buffer_view) + " does not exist (" +
+                   std::to_string(model_.bufferViews.size()) + " buffer views)");
+  const tinygltf::BufferView& bv = model_.bufferViews[std::size_t(buffer_view)];
+  if (bv.buffer < 0 || std::size_t(bv.buffer) >= model_.buffers.size())
+    fail(what, "buffer view " + std::to_string(buffer_view) + " refers to missing buffer " +
+                   std::to_string(bv.buffer));
+  const tinygltf::Buffer& buffer = model_.buffers[std::size_t(bv.buffer)];
+  if (u128(bv.byteOffset) + bv.byteLength > buffer.data.size())
+    fail(what, "buffer view " + std::to_string(buffer_view) + " (offset " + std::to_string(bv.byteOffset) +
+                   ", " + std::to_string(bv.byteLength) + " bytes) exceeds buffer " +
+                   std::to_string(bv.buffer) + " (" + std::to_string(buffer.data.size()) + " bytes)");
+  const ElementLayout layout = element_layout(type, cs);
+  std::size_t stride = layout.size;
+  if (allow_stride && bv.byteStride != 0) {
+    if (bv.byteStride < layout.size)
+      fail(what, label + " byte stride " + std::to_string(bv.byteStride) + " of buffer view " +
+                     std::to_string(buffer_view) + " is smaller than its element (" +
+                     std::to_string(layout.size) + " bytes)");
+    stride = bv.byteStride;
+  }
+  if (count == 0) return;
+  const u128 needed = u128(byte_offset) + u128(count - 1) * stride + layout.size;
+  if (needed > bv.byteLength)
+    fail(what, label + " count " + std::to_string(count) + " exceeds its buffer view " +
+                   std::to_string(buffer_view) + " (" + std::to_string(bv.byteLength) + " bytes, offset " +
+                   std::to_string(byte_offset) + ", stride " + std::to_string(stride) + ")");
+  const unsigned char* base = buffer.data.data() + bv.byteOffset + byte_offset;
+  for (std::size_t i = 0; i < count; ++i) {
+    const unsigned char* e = base + i * stride;
+    double* row = out + i * std::size_t(n);
+    for (int c = 0; c < layout.columns; ++c)
+      for (int r = 0; r < layout.rows; ++r)
+        row[c * layout.rows + r] =
+            component_value(e + std::size_t(c) * layout.column_stride + std::size_t(r * cs), component_type,
+                            normalized);
+  }
+}
+
+AccessorData AccessorReader::read(int index, const std::string& what) const {
+  const tinygltf::Accessor& a = accessor(index, what);
+  const std::string label = "accessor " + std::to_string(index);
+  const int n = gltf_type_components(a.type);
+  if (n == 0) fail(what, label + " has an unknown type " + std::to_string(a.type));
+  if (gltf_component_size(a.componentType) == 0 || a.componentType == TINYGLTF_COMPONENT_TYPE_DOUBLE)
+    fail(what, label + " has an invalid component type " + std::to_string(a.componentType));
+  if (a.count > options_.max_elements)
+    fail(what, label + " count " + std::to_string(a.count) + " exceeds the limit of " +
+                   std::to_string(options_.max_elements) + " elements");
+
+  AccessorData data;
+  data.count = a.count;
+  data.components = n;
+  data.values.assign(a.count * std::size_t(n), 0.0);  // no buffer view: zeros (then sparse)
+  if (a.bufferView >= 0)
+    read_elements(a.bufferView, a.byteOffset, a.count, a.type, a.componentType, a.normalized, true, what, label,
+                  data.values.data());
+  else if (a.byteOffset != 0)
+    fail(what, label + " has a byte offset but no buffer view");
+
+  if (a.sparse.isSparse) {
+    const auto& s = a.sparse;
+    if (s.count <= 0 || std::size_t(s.count) > a.count)
+      fail(what, label + " sparse count " + std::to_string(s.count) + " must be in 1.." + std::to_string(a.count));
+    const int ict = s.indices.componentType;
+    if (ict != TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE && ict != TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT &&
+        ict != TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT)
+      fail(what, label + " sparse indices have invalid component type " + component_name(ict));
+    if (s.indices.byteOffset < 0 || s.values.byteOffset < 0) fail(what, label + " sparse byte offset is negative");
+    const std::size_t k = std::size_t(s.count);
+    std::vector<double> idx(k), val(k * std::size_t(n));
+    read_elements(s.indices.bufferView, std::size_t(s.indices.byteOffset), k, TINYGLTF_TYPE_SCALAR, ict, false,
+                  false, what, label + " sparse indices", idx.data());
+    read_elements(s.values.bufferView, std::size_t(s.values.byteOffset), k, a.type, a.componentType, a.normalized,
+                  false, what, label + " sparse values", val.data());
+    for (std::size_t j = 0; j < k; ++j) {
+      if (idx[j] >= double(a.count))
+        fail(what, label + " sparse index " + std::to_string(std::uint64_t(idx[j])) + " is out of range (count " +
+                       std::to_string(a.count) + ")");
+      if (j > 0 && idx[j] <= idx[j - 1])
+        fail(what, label + " sparse indices are not strictly increasing (" +
+                       std::to_string(std::uint64_t(idx[j - 1])) + " then " + std::to_string(std::uint64_t(idx[j])) +
+                       ")");
+      std::copy_n(val.data() + j * std::size_t(n), n, data.values.data() + std::size_t(idx[j]) * std::size_t(n));
+    }
+  }
+  return data;
+}
+
+AccessorData AccessorReader::read_as(int index, const std::string& what, const std::vector<int>& types,
+                                     const std::vector<int>& component_types) const {
+  const tinygltf::Accessor& a = accessor(index, what);
+  if (std::find(types.begin(), types.end(), a.type) == types.end()) {
+    std::string expected;
+    for (int t : types) expected += (expected.empty() ? "" : " or ") + gltf_type_name(t);
+    fail(what, "accessor " + std::to_string(index) + " has type " + gltf_type_name(a.type) + ", expected " +
+                   expected);
+  }
+  if (!component_types.empty() &&
+      std::find(component_types.begin(), component_types.end(), a.componentType) == component_types.end())
+    fail(what, "accessor " + std::to_string(index) + " has component type " + component_name(a.componentType) +
+                   (a.normalized ? " (normalized)" : "") + ", which is not allowed here");
+  return read(index, what);
+}
+
+std::vector<std::uint32_t> AccessorReader::read_indices(int index, std::size_t vertex_count,
+                                                        const std::string& what) const {
+  const tinygltf::Accessor& a = accessor(index, what);
+  if (a.normalized) fail(what, "index accessor " + std::to_string(index) + " is normalized");
+  AccessorData d = read_as(index, what, {TINYGLTF_TYPE_SCALAR},
+                           {TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT,
+                            TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT});
+  std::vector<std::uint32_t> out(d.count);
+  for (std::size_t i = 0; i < d.count; ++i) {
+    if (d.values[i] >= double(vertex_count))
+      fail(what, "index " + std::to_string(std::uint64_t(d.values[i])) + " at position " + std::to_string(i) +
+                     " of accessor " + std::to_string(index) + " is out of range (" + std::to_string(vertex_count) +
+                     " vertices)");
+    out[i] = std::uint32_t(d.values[i]);
+  }
+  return out;
+}
+
+}  // namespace dtx
