@@ -6,8 +6,10 @@
 
 #include "dtx/error.h"
 #include "dtx/read.h"
+#include "read/expect_error.h"
 
 namespace fs = std::filesystem;
+using dtx_test::require_throws_with;
 
 namespace {
 
@@ -19,18 +21,6 @@ std::string write_temp(const std::string& name, const std::string& text) {
   fs::path p = dir / name;
   std::ofstream(p, std::ios::binary) << text;
   return p.string();
-}
-
-template <class E>
-void require_throws_with(const std::function<void()>& f, const std::string& substring) {
-  try {
-    f();
-  } catch (const E& e) {
-    INFO(e.what());
-    CHECK(std::string(e.what()).find(substring) != std::string::npos);
-    return;
-  }
-  FAIL("expected exception with '" << substring << "'");
 }
 
 }  // namespace
