@@ -1,0 +1,227 @@
+#include "dtx/markers.h"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <map>
+
+#include <Eigen/SVD>
+#include <nlohmann/json.hpp>
+
+#include "dtx/atomic_file.h"
+#include "dtx/error.h"
+#include "dtx/hash.h"
+
+namespace dtx {
+
+namespace {
+
+std::string label(const MarkerSpec& m, std::size_t i) {
+  std::string s = "marker " + std::to_string(i);
+  if (!m.name.empty()) s += " ('" + m.name + "')";
+  return s;
+}
+
+MarkerPoint parse_point(const nlohmann::json& j, const std::string& where) {
+  MarkerPoint p;
+  if (j.is_number_integer() || j.is_number_unsigned()) {
+    const long long v = j.get<long long>();
+    if (v < 0 || v > std::numeric_limits<int>::max())
+      throw InputError(where + ": vertex index " + std::to_string(v) + " is not a valid index");
+    p.vertex = static_cast<int>(v);
+    return p;
+  }
+  if (j.is_array()) {
+    if (j.size() != 3) throw InputError(where + ": a position needs 3 numbers, got " + std::to_string(j.size()));
+    for (int d = 0; d < 3; ++d) {
+      if (!j[d].is_number()) throw InputError(where + ": position coordinate " + std::to_string(d) + " is not a number");
+      p.position[d] = j[d].get<double>();
+      if (!std::isfinite(p.position[d])) throw InputError(where + ": position coordinate is not finite");
+    }
+    return p;
+  }
+  throw InputError(where + ": expected a vertex index (integer >= 0) or a position [x, y, z], got " +
+                   std::string(j.type_name()));
+}
+
+MarkerFile parse_json(std::string_view text, const std::string& name) {
+  nlohmann::json doc;
+  try {
+    doc = nlohmann::json::parse(text.begin(), text.end());
+  } catch (const nlohmann::json::parse_error& e) {
+    throw InputError(name + ": malformed JSON: " + e.what());
+  }
+  if (!doc.is_object()) throw InputError(name + ": the top level must be an object with a \"markers\" array");
+  for (auto it = doc.begin(); it != doc.end(); ++it) {
+    const std::string& k = it.key();
+    if (k != "$schema" && k != "format" && k != "version" && k != "markers" && k != "description")
+      throw InputError(name + ": unknown key \"" + k + "\" at the top level");
+  }
+  if (doc.contains("format") && doc["format"] != "dtx-markers")
+    throw InputError(name + ": \"format\" must be \"dtx-markers\"");
+  if (doc.contains("version") && doc["version"] != 1)
+    throw InputError(name + ": unsupported markers version " + doc["version"].dump() + " (this dtx reads 1)");
+  if (!doc.contains("markers") || !doc["markers"].is_array())
+    throw InputError(name + ": missing \"markers\" array");
+  MarkerFile out;
+  out.path = name;
+  const auto& list = doc["markers"];
+  for (std::size_t i = 0; i < list.size(); ++i) {
+    const auto& m = list[i];
+    const std::string where = name + ": markers[" + std::to_string(i) + "]";
+    if (!m.is_object()) throw InputError(where + ": expected an object with \"source\" and \"target\"");
+    for (auto it = m.begin(); it != m.end(); ++it)
+      if (it.key() != "name" && it.key() != "source" && it.key() != "target")
+        throw InputError(where + ": unknown key \"" + it.key() + "\"");
+    if (!m.contains("source")) throw InputError(where + ": missing \"source\"");
+    if (!m.contains("target")) throw InputError(where + ": missing \"target\"");
+    MarkerSpec s;
+    if (m.contains("name")) {
+      if (!m["name"].is_string()) throw InputError(where + ": \"name\" must be a string");
+      s.name = m["name"].get<std::string>();
+    }
+    s.source = parse_point(m["source"], where + ".source");
+    s.target = parse_point(m["target"], where + ".target");
+    out.markers.push_back(std::move(s));
+  }
+  return out;
+}
+
+// .cons: "N" then N lines "SRC, TGT" (comma and/or blanks between).
+MarkerFile parse_cons(std::string_view text, const std::string& name) {
+  MarkerFile out;
+  out.path = name;
+  std::size_t pos = 0;
+  int line_no = 0;
+  long long expected = -1;
+  while (pos < text.size()) {
+    std::size_t end = text.find('\n', pos);
+    if (end == std::string_view::npos) end = text.size();
+    std::string_view line = text.substr(pos, end - pos);
+    pos = end + 1;
+    ++line_no;
+    while (!line.empty() && (line.back() == '\r' || line.back() == ' ' || line.back() == '\t')) line.remove_suffix(1);
+    while (!line.empty() && (line.front() == ' ' || line.front() == '\t')) line.remove_prefix(1);
+    if (line.empty() || line.front() == '#') continue;
+    const std::string where = name + ":" + std::to_string(line_no);
+    std::vector<long long> nums;
+    const char* p = line.data();
+    const char* e = line.data() + line.size();
+    while (p < e) {
+      while (p < e && (*p == ' ' || *p == '\t' || *p == ',')) ++p;
+      if (p >= e) break;
+      long long v = 0;
+      auto [q, ec] = std::from_chars(p, e, v);
+      if (ec != std::errc() || (q < e && *q != ' ' && *q != '\t' && *q != ','))
+        throw InputError(where + ": expected integers, got \"" + std::string(line) + "\"");
+      nums.push_back(v);
+      p = q;
+    }
+    if (expected < 0) {
+      if (nums.size() != 1 || nums[0] < 0)
+        throw InputError(where + ": the first line must be the marker count, got \"" + std::string(line) + "\"");
+      expected = nums[0];
+      continue;
+    }
+    if (nums.size() != 2) throw InputError(where + ": expected \"SRC, TGT\", got \"" + std::string(line) + "\"");
+    for (long long v : nums)
+      if (v < 0 || v > std::numeric_limits<int>::max())
+        throw InputError(where + ": vertex index " + std::to_string(v) + " is not a valid index");
+    MarkerSpec s;
+    s.source.vertex = static_cast<int>(nums[0]);
+    s.target.vertex = static_cast<int>(nums[1]);
+    out.markers.push_back(s);
+  }
+  if (expected < 0) throw InputError(name + ": empty markers file");
+  if (static_cast<long long>(out.markers.size()) != expected)
+    throw InputError(name + ": the first line announces " + std::to_string(expected) + " markers, the file has " +
+                     std::to_string(out.markers.size()));
+  return out;
+}
+
+int resolve_point(const MarkerPoint& p, const WeldedMesh& mesh, const std::string& where, const char* side) {
+  if (p.vertex >= 0) {
+    const std::size_t n = mesh.to_welded.empty() ? static_cast<std::size_t>(mesh.mesh.V.rows()) : mesh.to_welded.size();
+    if (static_cast<std::size_t>(p.vertex) >= n)
+      throw CorrespondenceError(where + ": " + side + " vertex " + std::to_string(p.vertex) + " is out of range (the " +
+                                side + " mesh has " + std::to_string(n) + " vertices)");
+    return mesh.to_welded.empty() ? p.vertex : mesh.to_welded[p.vertex];
+  }
+  const auto& V = mesh.mesh.V;
+  if (V.rows() == 0) throw CorrespondenceError(where + ": the " + std::string(side) + " mesh has no vertices");
+  Eigen::Index best = 0;
+  (V.rowwise() - p.position.transpose()).rowwise().squaredNorm().minCoeff(&best);
+  return static_cast<int>(best);
+}
+
+// True when the points span less than a line: second singular value of the
+// centered points tiny relative to the first.
+bool collinear(const std::vector<Eigen::Vector3d>& pts) {
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const auto& p : pts) mean += p;
+  mean /= static_cast<double>(pts.size());
+  Eigen::MatrixX3d X(pts.size(), 3);
+  for (std::size_t i = 0; i < pts.size(); ++i) X.row(i) = (pts[i] - mean).transpose();
+  const Eigen::Vector3d s = Eigen::JacobiSVD<Eigen::MatrixX3d>(X).singularValues();
+  return !(s[0] > 0) || s[1] <= 1e-6 * s[0];
+}
+
+}  // namespace
+
+MarkerFile parse_markers(std::string_view text, const std::string& name) {
+  std::size_t i = 0;
+  if (text.size() >= 3 && text.substr(0, 3) == "\xEF\xBB\xBF") i = 3;  // UTF-8 BOM
+  while (i < text.size() && std::isspace(static_cast<unsigned char>(text[i]))) ++i;
+  if (i < text.size() && (text[i] == '{' || text[i] == '[')) return parse_json(text, name);
+  return parse_cons(text, name);
+}
+
+MarkerFile read_markers(const std::string& path) { return parse_markers(read_file(path), path); }
+
+std::vector<Marker> resolve_markers(const MarkerFile& file, const WeldedMesh& source, const WeldedMesh& target) {
+  const std::string& name = file.path.empty() ? std::string("markers") : file.path;
+  std::vector<Marker> out;
+  std::map<int, std::pair<int, std::size_t>> by_source;  // welded source -> (target, marker index)
+  for (std::size_t i = 0; i < file.markers.size(); ++i) {
+    const MarkerSpec& m = file.markers[i];
+    const std::string where = name + ": " + label(m, i);
+    const Marker r{resolve_point(m.source, source, where, "source"), resolve_point(m.target, target, where, "target")};
+    auto [it, inserted] = by_source.emplace(r.source, std::make_pair(r.target, i));
+    if (!inserted) {
+      if (it->second.first != r.target)
+        throw CorrespondenceError(where + ": source vertex " + std::to_string(r.source) +
+                                  " (welded) is already paired with target vertex " + std::to_string(it->second.first) +
+                                  " by " + label(file.markers[it->second.second], it->second.second) +
+                                  "; this marker pairs it with " + std::to_string(r.target));
+      continue;  // exact duplicate
+    }
+    out.push_back(r);
+  }
+  if (out.size() < 3)
+    throw CorrespondenceError(name + ": " + std::to_string(out.size()) +
+                              " distinct markers; the similarity pre-alignment needs at least 3 non-collinear ones");
+  std::vector<Eigen::Vector3d> ps, pt;
+  for (const Marker& m : out) {
+    ps.push_back(source.mesh.V.row(m.source).transpose());
+    pt.push_back(target.mesh.V.row(m.target).transpose());
+  }
+  if (collinear(ps))
+    throw CorrespondenceError(name + ": the markers' source vertices are collinear; the similarity pre-alignment "
+                              "needs at least 3 non-collinear markers");
+  if (collinear(pt))
+    throw CorrespondenceError(name + ": the markers' target vertices are collinear; the similarity pre-alignment "
+                              "needs at least 3 non-collinear markers");
+  return out;
+}
+
+std::string hash_markers(const std::vector<Marker>& markers) {
+  std::vector<Marker> sorted = markers;
+  std::sort(sorted.begin(), sorted.end(),
+            [](const Marker& a, const Marker& b) { return a.source != b.source ? a.source < b.source : a.target < b.target; });
+  Hasher h;
+  h.update(static_cast<long long>(sorted.size()));
+  for (const Marker& m : sorted) h.update(static_cast<long long>(m.source)).update(static_cast<long long>(m.target));
+  return h.hex();
+}
+
+}  // namespace dtx
