@@ -49,12 +49,12 @@ std::map<std::string, std::string> outputs(const fs::path& dir) {
 TEST_CASE("four concurrent shards on one cache folder run every job once, same outputs as one process") {
   const fs::path one = dtx::test::fresh_dir("batch-one"), four = dtx::test::fresh_dir("batch-four");
   const std::string m1 = make_manifest(one), m4 = make_manifest(four);
-  const auto r1 = run(dtx::test::dtx() + " -q batch " + quote(m1) + " --jobs 2 --report " + quote((one / "r.json").string()));
+  const auto r1 = run(dtx::test::dtx_exe() + " -q batch " + quote(m1) + " --jobs 2 --report " + quote((one / "r.json").string()));
   INFO(r1.err);
   REQUIRE(r1.code == 0);
   std::string cmd;
   for (int s = 0; s < 4; ++s)
-    cmd += dtx::test::dtx() + " -q batch " + quote(m4) + " --jobs 1 --shard " + std::to_string(s) + "/4 --report " +
+    cmd += dtx::test::dtx_exe() + " -q batch " + quote(m4) + " --jobs 1 --shard " + std::to_string(s) + "/4 --report " +
            quote((four / ("r" + std::to_string(s) + ".json")).string()) + " & ";
   const auto r4 = run("( " + cmd + " wait )");
   REQUIRE(r4.code == 0);
@@ -85,7 +85,7 @@ TEST_CASE("four concurrent shards on one cache folder run every job once, same o
 TEST_CASE("a failing job does not stop the others; --resume skips up-to-date jobs by content") {
   const fs::path dir = dtx::test::fresh_dir("batch-resume");
   const std::string m = make_manifest(dir, /*with_bad_job=*/true);
-  const auto r = run(dtx::test::dtx() + " -q batch " + quote(m) + " --report " + quote((dir / "r.json").string()));
+  const auto r = run(dtx::test::dtx_exe() + " -q batch " + quote(m) + " --report " + quote((dir / "r.json").string()));
   CHECK(r.code == 9);
   CHECK(r.out.find("8 done, 0 skipped, 1 failed") != std::string::npos);
   const json rep = json::parse(dtx::read_file((dir / "r.json").string()));
@@ -95,11 +95,11 @@ TEST_CASE("a failing job does not stop the others; --resume skips up-to-date job
   CHECK(rep["jobs"][8]["error"].get<std::string>().find("no-such-file.gltf") != std::string::npos);
   CHECK(!fs::exists(dir / "out/broken.glb"));
 
-  const auto again = run(dtx::test::dtx() + " -q batch " + quote(m) + " --resume");
+  const auto again = run(dtx::test::dtx_exe() + " -q batch " + quote(m) + " --resume");
   CHECK(again.out.find("0 done, 8 skipped, 1 failed") != std::string::npos);
   // an output that changed on disk is no longer up to date
   dtx::write_file_atomic((dir / "out/wave-3.glb").string(), "damaged");
-  const auto third = run(dtx::test::dtx() + " -q batch " + quote(m) + " --resume");
+  const auto third = run(dtx::test::dtx_exe() + " -q batch " + quote(m) + " --resume");
   CHECK(third.out.find("1 done, 7 skipped, 1 failed") != std::string::npos);
   CHECK(dtx::read_file((dir / "out/wave-3.glb").string()) != "damaged");
 }
@@ -109,7 +109,7 @@ TEST_CASE("SIGTERM during a batch leaves finished outputs intact and no partial 
   const std::string m = make_manifest(dir);
   // Start the batch, wait for its first finished output, then terminate it.
   const std::string out = (dir / "out").string();
-  const auto r = run("( " + dtx::test::dtx() + " -q batch " + quote(m) + " --jobs 1 & pid=$!; " +
+  const auto r = run("( " + dtx::test::dtx_exe() + " -q batch " + quote(m) + " --jobs 1 & pid=$!; " +
                      "for i in $(seq 1 600); do ls " + quote(out) + "/*.glb >/dev/null 2>&1 && break; sleep 0.01; done; " +
                      "kill -TERM $pid; wait $pid; echo rc=$? )");
   CHECK(r.out.find("rc=143") != std::string::npos);
@@ -120,7 +120,7 @@ TEST_CASE("SIGTERM during a batch leaves finished outputs intact and no partial 
   }
   CHECK(finished >= 1);
   CHECK(finished < 8);
-  const auto resumed = run(dtx::test::dtx() + " -q batch " + quote(m) + " --resume");
+  const auto resumed = run(dtx::test::dtx_exe() + " -q batch " + quote(m) + " --resume");
   CHECK(resumed.code == 0);
   CHECK(outputs(dir).size() == 8);
 }

@@ -7,7 +7,7 @@
 
 namespace fs = std::filesystem;
 using Catch::Matchers::Contains;
-using dtx::test::dtx;
+using dtx::test::dtx_exe;
 using dtx::test::quote;
 using dtx::test::run;
 using nlohmann::json;
@@ -18,27 +18,27 @@ const std::string kSamples = std::string(DTX_SOURCE_DIR) + "/samples/";
 }  // namespace
 
 TEST_CASE("--version and --help with examples on every subcommand") {
-  const auto v = run(dtx() + " --version");
+  const auto v = run(dtx_exe() + " --version");
   CHECK(v.code == 0);
   CHECK_THAT(v.out, Contains("dtx 0."));
-  const auto h = run(dtx() + " --help");
+  const auto h = run(dtx_exe() + " --help");
   CHECK(h.code == 0);
   for (const char* sub : {"retarget", "correspond", "inspect", "batch", "preview"}) {
     CHECK_THAT(h.out, Contains(sub));
-    const auto s = run(dtx() + " " + sub + " --help");
+    const auto s = run(dtx_exe() + " " + sub + " --help");
     CHECK(s.code == 0);
     CHECK_THAT(s.out, Contains("Example") && Contains(std::string("dtx ") + sub));
   }
 }
 
 TEST_CASE("usage errors exit 2 with a message") {
-  CHECK(run(dtx()).code == 2);
-  CHECK(run(dtx() + " retarget a.obj b.obj").code == 2);  // -o missing
-  CHECK(run(dtx() + " retarget a.obj b.obj -o x.glb --mode sideways").code == 2);
-  const auto ext = run(dtx() + " retarget a.obj b.obj -o out.fbx");
+  CHECK(run(dtx_exe()).code == 2);
+  CHECK(run(dtx_exe() + " retarget a.obj b.obj").code == 2);  // -o missing
+  CHECK(run(dtx_exe() + " retarget a.obj b.obj -o x.glb --mode sideways").code == 2);
+  const auto ext = run(dtx_exe() + " retarget a.obj b.obj -o out.fbx");
   CHECK(ext.code == 2);
   CHECK_THAT(ext.err, Contains("error: ") && Contains(".glb or .gltf"));
-  const auto both = run(dtx() + " retarget a.obj b.obj -o x.glb --markers m.json --correspondence c.dtxcorr");
+  const auto both = run(dtx_exe() + " retarget a.obj b.obj -o x.glb --markers m.json --correspondence c.dtxcorr");
   CHECK(both.code == 2);
   CHECK_THAT(both.err, Contains("exclude"));
 }
@@ -46,12 +46,12 @@ TEST_CASE("usage errors exit 2 with a message") {
 TEST_CASE("unreadable input exits 3 naming the file, and writes no output") {
   const fs::path dir = dtx::test::fresh_dir("cli-input");
   const std::string out = (dir / "o.glb").string();
-  const auto r = run(dtx() + " retarget " + quote((dir / "missing.obj").string()) + " " +
+  const auto r = run(dtx_exe() + " retarget " + quote((dir / "missing.obj").string()) + " " +
                      quote(kData + "/sumner/camel-reference.obj") + " -o " + quote(out));
   CHECK(r.code == 3);
   CHECK_THAT(r.err, Contains("missing.obj"));
   CHECK(!fs::exists(out));
-  const auto frames = run(dtx() + " retarget " + quote(kData + "/sumner/horse-reference.obj") + " " +
+  const auto frames = run(dtx_exe() + " retarget " + quote(kData + "/sumner/horse-reference.obj") + " " +
                           quote(kData + "/sumner/horse-reference.obj") + " --source-frames " +
                           quote(kData + "/sumner/camel-reference.obj") + " -o " + quote(out));
   CHECK(frames.code == 3);
@@ -62,7 +62,7 @@ TEST_CASE("unreadable input exits 3 naming the file, and writes no output") {
 TEST_CASE("different topology without markers is a correspondence error (exit 5), no output") {
   const fs::path dir = dtx::test::fresh_dir("cli-corr");
   const std::string out = (dir / "o.glb").string();
-  const auto r = run(dtx() + " retarget " + quote(kData + "/sumner/horse-reference.obj") + " " +
+  const auto r = run(dtx_exe() + " retarget " + quote(kData + "/sumner/horse-reference.obj") + " " +
                      quote(kData + "/sumner/camel-reference.obj") + " --source-frames " +
                      quote(kData + "/sumner/horse-poses/horse-01.obj") + " -o " + quote(out));
   CHECK(r.code == 5);
@@ -71,19 +71,19 @@ TEST_CASE("different topology without markers is a correspondence error (exit 5)
 }
 
 TEST_CASE("inspect --json gives the counts of real files") {
-  const auto r = run(dtx() + " inspect --json " + quote(kData + "/gltf/CesiumMan/CesiumMan.glb"));
+  const auto r = run(dtx_exe() + " inspect --json " + quote(kData + "/gltf/CesiumMan/CesiumMan.glb"));
   REQUIRE(r.code == 0);
   const json j = json::parse(r.out);
   CHECK(j["meshes"][0]["primitives"][0]["vertices"] == 3273);
   CHECK(j["meshes"][0]["primitives"][0]["triangles"] == 4672);
   CHECK(j["skins"][0]["joints"] == 19);
   CHECK(j["animations"].size() == 1);
-  const auto obj = run(dtx() + " inspect --json " + quote(kData + "/sumner/camel-reference.obj"));
+  const auto obj = run(dtx_exe() + " inspect --json " + quote(kData + "/sumner/camel-reference.obj"));
   REQUIRE(obj.code == 0);
   const json o = json::parse(obj.out);
   CHECK(o["meshes"][0]["primitives"][0]["vertices"] == 21887);
   CHECK(o["meshes"][0]["primitives"][0]["triangles"] == 43814);
-  const auto text = run(dtx() + " inspect " + quote(kData + "/gltf/AnimatedMorphCube/AnimatedMorphCube.gltf"));
+  const auto text = run(dtx_exe() + " inspect " + quote(kData + "/gltf/AnimatedMorphCube/AnimatedMorphCube.gltf"));
   CHECK(text.code == 0);
   CHECK_THAT(text.out, Contains("2 morph targets"));
 }
@@ -97,7 +97,7 @@ TEST_CASE("horse self-transfer from OBJ: valid GLB, one OBJ per frame, a report"
     frames += " " + quote(kData + name);
   }
   const std::string out = (dir / "horse.glb").string(), rep = (dir / "report.json").string();
-  const auto r = run(dtx() + " -q retarget " + quote(kData + "/sumner/horse-reference.obj") + " " +
+  const auto r = run(dtx_exe() + " -q retarget " + quote(kData + "/sumner/horse-reference.obj") + " " +
                      quote(kData + "/sumner/horse-reference.obj") + " --source-frames" + frames + " -o " + quote(out) +
                      " --frames-obj " + quote((dir / "frames").string()) + " --report " + quote(rep));
   INFO(r.err);
@@ -122,18 +122,18 @@ TEST_CASE("horse self-transfer from OBJ: valid GLB, one OBJ per frame, a report"
 TEST_CASE("samples: retarget with markers and preview sheet") {
   const fs::path dir = dtx::test::fresh_dir("cli-samples");
   const std::string out = (dir / "wave.glb").string();
-  const auto r = run(dtx() + " -q retarget " + quote(kSamples + "source.gltf") + " " + quote(kSamples + "target.gltf") +
+  const auto r = run(dtx_exe() + " -q retarget " + quote(kSamples + "source.gltf") + " " + quote(kSamples + "target.gltf") +
                      " --markers " + quote(kSamples + "markers.json") + " -o " + quote(out));
   INFO(r.err);
   REQUIRE(r.code == 0);
   CHECK(dtx::test::validate_gltf(out).code == 0);
   const std::string png = (dir / "sheet.png").string();
-  const auto p = run(dtx() + " -q preview " + quote(out) + " --source " + quote(kSamples + "source.gltf") +
+  const auto p = run(dtx_exe() + " -q preview " + quote(out) + " --source " + quote(kSamples + "source.gltf") +
                      " --frames 0,6,12 --size 96x72 -o " + quote(png));
   INFO(p.err);
   REQUIRE(p.code == 0);
   CHECK(dtx::read_file(png).substr(1, 3) == "PNG");
-  const auto bad = run(dtx() + " preview " + quote(out) + " --frames 0,999 -o " + quote(png));
+  const auto bad = run(dtx_exe() + " preview " + quote(out) + " --frames 0,999 -o " + quote(png));
   CHECK(bad.code == 2);
   CHECK_THAT(bad.err, Contains("999"));
 }

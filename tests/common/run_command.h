@@ -44,7 +44,7 @@ inline CommandResult run(const std::string& command) {
 inline std::string quote(const std::string& s) { return "'" + s + "'"; }
 
 //! The dtx executable, quoted.
-inline std::string dtx() { return quote(DTX_EXE); }
+inline std::string dtx_exe() { return quote(DTX_EXE); }
 
 //! Validates glTF files with the Khronos validator (tests/js/validate.mjs).
 inline CommandResult validate_gltf(const std::string& file) {

@@ -1,0 +1,407 @@
+// The retarget pipeline: read -> prepare -> sample -> correspond -> transfer
+// -> write, assembled from the stages' public APIs only.
+
+#include "dtx/pipeline.h"
+
+#include <filesystem>
+#include <functional>
+#include <future>
+#include <mutex>
+
+#include "batch/pipeline_util.h"
+#include "dtx/atomic_file.h"
+#include "dtx/correspond.h"
+#include "dtx/correspondence_cache.h"
+#include "dtx/error.h"
+#include "dtx/hash.h"
+#include "dtx/markers.h"
+#include "dtx/read.h"
+#include "dtx/transfer.h"
+#include "dtx/write.h"
+
+namespace dtx {
+
+namespace fs = std::filesystem;
+using detail::Side;
+using detail::Stopwatch;
+
+// Values computed once per process and shared by every job that needs them.
+class SharedWork {
+ public:
+  template <class T>
+  std::shared_ptr<const T> get(const std::string& key, const std::function<std::shared_ptr<const T>()>& make) {
+    std::shared_future<std::shared_ptr<const void>> future;
+    std::promise<std::shared_ptr<const void>> promise;
+    bool mine = false;
+    {
+      std::lock_guard lock(mutex_);
+      auto it = items_.find(key);
+      if (it == items_.end()) {
+        future = promise.get_future().share();
+        items_.emplace(key, future);
+        mine = true;
+      } else {
+        future = it->second;
+      }
+    }
+    if (mine) {
+      try {
+        promise.set_value(make());
+      } catch (...) {
+        promise.set_exception(std::current_exception());
+        std::lock_guard lock(mutex_);
+        items_.erase(key);  // a later job may retry (e.g. after a transient write error)
+      }
+    }
+    return std::static_pointer_cast<const T>(future.get());
+  }
+
+ private:
+  std::mutex mutex_;
+  std::map<std::string, std::shared_future<std::shared_ptr<const void>>> items_;
+};
+
+std::shared_ptr<SharedWork> make_shared_work() { return std::make_shared<SharedWork>(); }
+
+void validate(const RetargetSettings& s) {
+  if (s.source.empty() || s.target.empty()) throw UsageError("retarget needs a SOURCE and a TARGET");
+  const std::string out_ext = detail::extension(s.output);
+  if (out_ext != "glb" && out_ext != "gltf")
+    throw UsageError("-o " + s.output + ": the output must end in .glb or .gltf");
+  if (!s.markers.empty() && !s.correspondence.empty())
+    throw UsageError("--markers and --correspondence exclude each other: a correspondence file already holds "
+                     "what the markers would compute");
+  if (!s.cache_dir.empty() && s.markers.empty())
+    throw UsageError("--cache-dir caches correspondences computed from --markers; give --markers too");
+  if (!s.source_frames.empty() && !detail::is_static_mesh(s.source))
+    throw UsageError("--source-frames goes with a static reference mesh (OBJ/PLY/OFF/STL) as SOURCE, not " +
+                     s.source);
+  if (s.mode != "auto" && s.mode != "frames" && s.mode != "targets")
+    throw UsageError("--mode must be auto, frames or targets, not '" + s.mode + "'");
+  if (s.interpolation != "linear" && s.interpolation != "step")
+    throw UsageError("--interpolation must be linear or step, not '" + s.interpolation + "'");
+  if (s.mode == "targets" && !s.source_frames.empty())
+    throw UsageError("--mode targets needs a morph-target source; a pose sequence is transferred in frames mode");
+  if (s.max_error > 0 && s.mode == "targets")
+    throw UsageError("--max-error builds a basis of frames; it does not apply to --mode targets");
+  if (s.fps < 0 || s.max_error < 0 || s.threshold < 0) throw UsageError("--fps, --max-error, --threshold must be >= 0");
+}
+
+namespace {
+
+// Pins: a markers-format file, resolved by vertex index (or nearest vertex).
+std::vector<VertexPin> load_pins(const std::string& path, const Side& source, const Side& target) {
+  const MarkerFile file = read_markers(path);
+  auto resolve = [&](const MarkerPoint& p, const WeldedMesh& w, const char* side) {
+    if (p.vertex >= 0) {
+      if (p.vertex >= static_cast<int>(w.to_welded.size()))
+        throw CorrespondenceError(path + ": pin " + side + " vertex " + std::to_string(p.vertex) + " out of range (" +
+                                  std::to_string(w.to_welded.size()) + " vertices)");
+      return w.to_welded[p.vertex];
+    }
+    Eigen::Index best = 0;
+    (w.mesh.V.rowwise() - p.position.transpose()).rowwise().squaredNorm().minCoeff(&best);
+    return static_cast<int>(best);
+  };
+  std::vector<VertexPin> pins;
+  for (const MarkerSpec& m : file.markers)
+    pins.push_back({resolve(m.source, source.welded, "source"), resolve(m.target, target.welded, "target")});
+  return pins;
+}
+
+struct Frames {
+  std::vector<OutputClip> clips;             // frames mode: source-layout positions, replaced by target's
+  std::vector<std::string> target_names;     // targets mode
+  std::vector<Points> target_poses;          // targets mode: source poses, then transferred
+  std::vector<Animation> weight_animations;  // targets mode: the source's weights clips
+  bool targets_mode = false;
+};
+
+bool has_morph_animation(const Asset& a, const SceneMesh& scene) {
+  for (const Instance& in : scene.instances)
+    if (!a.meshes[in.mesh].primitives[in.primitive].targets.empty()) {
+      for (const Animation& an : a.animations)
+        for (const Channel& c : an.channels)
+          if (c.path == AnimPath::Weights && c.node == in.node) return true;
+    }
+  return false;
+}
+
+Frames gather_frames(const RetargetSettings& s, const Side& src, Diagnostics& diag, RunReport& report) {
+  Frames fr;
+  if (!s.source_frames.empty()) {
+    OutputClip clip;
+    clip.name = fs::path(s.source).stem().string();
+    const double dt = 1.0 / (s.fps > 0 ? s.fps : 30.0);
+    for (std::size_t i = 0; i < s.source_frames.size(); ++i) {
+      Diagnostics::check_interrupt();
+      const TriMesh m = read_mesh(s.source_frames[i], diag);
+      if (m.V.rows() != src.scene.mesh.V.rows())
+        throw InputError(s.source_frames[i] + ": has " + std::to_string(m.V.rows()) + " vertices, the reference " +
+                         s.source + " has " + std::to_string(src.scene.mesh.V.rows()) +
+                         " (posed meshes must keep the reference's vertices and their order)");
+      if (m.F.rows() != src.scene.mesh.F.rows() || m.F != src.scene.mesh.F)
+        diag.warn(s.source_frames[i] + ": triangles differ from the reference's; only the vertex positions are used");
+      clip.times.push_back(static_cast<double>(i) * dt);
+      clip.frames.push_back(m.V);
+      diag.progress("read frames", static_cast<long>(i + 1), static_cast<long>(s.source_frames.size()));
+    }
+    fr.clips.push_back(std::move(clip));
+    return fr;
+  }
+  const Asset& a = src.asset;
+  const std::vector<int> anims = detail::select_animations(a, s.animations);
+  const bool morph = has_morph_animation(a, src.scene);
+  bool skinned = false;
+  for (const Instance& in : src.scene.instances) skinned = skinned || in.skinned;
+  fr.targets_mode = s.mode == "targets" || (s.mode == "auto" && morph && !skinned && s.max_error == 0);
+  if (fr.targets_mode) {
+    int mesh = -1;
+    for (const Instance& in : src.scene.instances)
+      if (!a.meshes[in.mesh].primitives[in.primitive].targets.empty()) {
+        if (mesh >= 0 && mesh != in.mesh)
+          throw UnsupportedError(s.source + ": --mode targets transfers the morph targets of one mesh, and meshes " +
+                                 std::to_string(mesh) + " and " + std::to_string(in.mesh) +
+                                 " both have some: pick one with --source-node, or use --mode frames");
+        mesh = in.mesh;
+      }
+    if (mesh < 0) throw UsageError(s.source + ": --mode targets needs a source mesh with morph targets");
+    const std::size_t n = a.meshes[mesh].primitives.front().targets.size();
+    for (std::size_t k = 0; k < n; ++k) {
+      std::vector<double> w(n, 0.0);
+      w[k] = 1.0;
+      fr.target_poses.push_back(pose_with_weights(a, src.scene, {{mesh, w}}));
+      const auto& names = a.meshes[mesh].target_names;
+      fr.target_names.push_back(k < names.size() && !names[k].empty() ? names[k] : "target_" + std::to_string(k));
+    }
+    for (int ai : anims) {
+      Animation an;
+      an.name = a.animations[ai].name;
+      for (const Channel& c : a.animations[ai].channels)
+        if (c.path == AnimPath::Weights && c.node >= 0 && a.nodes[c.node].mesh == mesh) an.channels.push_back(c);
+      if (!an.channels.empty()) fr.weight_animations.push_back(std::move(an));
+    }
+    report.counts["morph_targets"] = static_cast<double>(n);
+    return fr;
+  }
+  if (anims.empty()) throw InputError(s.source + ": has no animation to transfer (and no --source-frames given)");
+  SampleOptions so;
+  so.fps = s.fps;
+  for (Clip& c : sample_animations(a, src.scene, anims, so, diag)) {
+    OutputClip oc;
+    oc.name = c.name;
+    oc.times = std::move(c.times);
+    oc.frames = std::move(c.frames);
+    fr.clips.push_back(std::move(oc));
+  }
+  return fr;
+}
+
+std::string settings_key(double threshold) { return "threshold=" + std::to_string(threshold); }
+
+}  // namespace
+
+RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* shared) {
+  validate(s);
+  RunReport report;
+  Stopwatch sw;
+  std::shared_ptr<SharedWork> local;
+  if (!shared) local = make_shared_work(), shared = local.get();
+
+  // read + prepare
+  Side src = detail::load_side(s.source, s.source_nodes, /*animated_default=*/s.source_frames.empty(), diag);
+  Side tgt = detail::load_side(s.target, s.target_nodes, /*animated_default=*/false, diag);
+  report.inputs.push_back({"source", s.source, hash_file(s.source)});
+  report.inputs.push_back({"target", s.target, hash_file(s.target)});
+  report.counts["source_vertices"] = static_cast<double>(src.welded.mesh.V.rows());
+  report.counts["source_triangles"] = static_cast<double>(src.welded.mesh.F.rows());
+  report.counts["target_vertices"] = static_cast<double>(tgt.welded.mesh.V.rows());
+  report.counts["target_triangles"] = static_cast<double>(tgt.welded.mesh.F.rows());
+  const MeshReport ta = analyze(tgt.welded.mesh);
+  report.counts["target_components"] = ta.components;
+  report.counts["target_degenerate_triangles"] = ta.degenerate_triangles;
+  report.counts["target_non_manifold_edges"] = ta.non_manifold_edges;
+  report.time("read", sw.lap());
+
+  // sample
+  Frames fr = gather_frames(s, src, diag, report);
+  for (const auto& f : s.source_frames) report.inputs.push_back({"source-frame", f, hash_file(f)});
+  report.time("sample", sw.lap());
+
+  // correspond
+  const std::string src_hash = hash_mesh(src.welded.mesh), tgt_hash = hash_mesh(tgt.welded.mesh);
+  std::shared_ptr<const Correspondence> corr;
+  std::string corr_key;
+  if (!s.correspondence.empty()) {
+    report.inputs.push_back({"correspondence", s.correspondence, hash_file(s.correspondence)});
+    corr_key = "file:" + hash_file(s.correspondence) + src_hash + tgt_hash;
+    corr = shared->get<Correspondence>(corr_key, [&]() -> std::shared_ptr<const Correspondence> {
+      CorrespondenceKey recorded;
+      CorrespondResult r = read_correspondence_unchecked(s.correspondence, &recorded);
+      if (recorded.source_mesh != src_hash)
+        throw CorrespondenceError(s.correspondence + ": made for another source mesh than " + s.source +
+                                  " (source mesh hash differs); recompute it with dtx correspond");
+      if (recorded.target_mesh != tgt_hash)
+        throw CorrespondenceError(s.correspondence + ": made for another target mesh than " + s.target +
+                                  " (target mesh hash differs); recompute it with dtx correspond");
+      return std::make_shared<const Correspondence>(std::move(r.pairs));
+    });
+  } else if (!s.markers.empty()) {
+    report.inputs.push_back({"markers", s.markers, hash_file(s.markers)});
+    const std::vector<Marker> markers = resolve_markers(read_markers(s.markers), src.welded, tgt.welded);
+    CorrespondOptions co;
+    if (s.threshold > 0) co.threshold = s.threshold;
+    corr_key = "markers:" + src_hash + tgt_hash + hash_markers(markers) + settings_key(co.threshold);
+    corr = shared->get<Correspondence>(corr_key, [&]() -> std::shared_ptr<const Correspondence> {
+      CorrespondResult r = s.cache_dir.empty()
+                               ? correspond(src.welded.mesh, tgt.welded.mesh, markers, co, &diag)
+                               : load_or_compute(s.cache_dir, src.welded.mesh, tgt.welded.mesh, markers, co, &diag);
+      report.counts["pairs"] = static_cast<double>(r.pairs.size());
+      report.counts["fit_mean_distance"] = r.report.mean_distance;
+      report.counts["fit_max_distance"] = r.report.max_distance;
+      report.counts["flipped_triangles"] = r.report.flipped_triangles;
+      report.counts["correspondence_from_cache"] = r.report.from_cache ? 1 : 0;
+      if (!s.fitted.empty()) detail::write_obj(s.fitted, r.fitted, src.welded.mesh.F);
+      return std::make_shared<const Correspondence>(std::move(r.pairs));
+    });
+  } else {
+    try {
+      corr_key = "identity:" + src_hash + tgt_hash;
+      corr = shared->get<Correspondence>(corr_key, [&]() -> std::shared_ptr<const Correspondence> {
+        return std::make_shared<const Correspondence>(identity_correspondence(src.welded.mesh, tgt.welded.mesh));
+      });
+    } catch (const CorrespondenceError& e) {
+      throw CorrespondenceError(std::string(e.what()) +
+                                "; source and target differ in topology: give --markers or --correspondence");
+    }
+  }
+  report.counts["pairs"] = static_cast<double>(corr->size());
+  report.time("correspond", sw.lap());
+
+  // transfer: factor once per (target, correspondence, pins)
+  TransferOptions to;
+  if (!s.pins.empty()) {
+    to.pins = load_pins(s.pins, src, tgt);
+    report.inputs.push_back({"pins", s.pins, hash_file(s.pins)});
+  }
+  std::string pin_key;
+  for (const VertexPin& p : to.pins) pin_key += std::to_string(p.source) + ">" + std::to_string(p.target) + ";";
+  const auto engine = shared->get<DeformationTransfer>(
+      "transfer:" + corr_key + ":" + hash_bytes(pin_key) + src_hash + tgt_hash,
+      [&]() -> std::shared_ptr<const DeformationTransfer> {
+        return std::make_shared<const DeformationTransfer>(src.welded.mesh, tgt.welded.mesh, *corr, to, &diag);
+      });
+  const TransferStats& st = engine->stats();
+  report.counts["degenerate_source_triangles"] = st.degenerate_source_triangles;
+  report.counts["degenerate_target_triangles"] = st.degenerate_target_triangles;
+  report.counts["unmatched_target_triangles"] = st.unmatched_target_triangles;
+  report.counts["factor_seconds"] = st.factor_seconds;
+  report.time("factor", sw.lap());
+
+  auto transfer_all = [&](std::vector<Points>& poses) {
+    std::vector<Points> welded(poses.size());
+    for (std::size_t i = 0; i < poses.size(); ++i) welded[i] = weld_positions(src.welded, poses[i]);
+    std::vector<Points> out = engine->solve(welded, &diag);
+    for (std::size_t i = 0; i < poses.size(); ++i) poses[i] = unweld(tgt.welded, out[i]);
+  };
+  long frames = 0;
+  if (fr.targets_mode) {
+    transfer_all(fr.target_poses);
+    frames = static_cast<long>(fr.target_poses.size());
+  } else {
+    for (OutputClip& c : fr.clips) {
+      transfer_all(c.frames);
+      frames += static_cast<long>(c.frames.size());
+    }
+  }
+  report.counts["frames"] = static_cast<double>(frames);
+  report.counts["clips"] = static_cast<double>(fr.targets_mode ? fr.weight_animations.size() : fr.clips.size());
+  report.time("transfer", sw.lap());
+
+  // write
+  if (!s.frames_obj.empty()) {
+    std::error_code ec;
+    fs::create_directories(s.frames_obj, ec);
+    if (ec) throw WriteError(s.frames_obj + ": cannot create folder: " + ec.message());
+    int width = 4;
+    const std::vector<Points>* all = fr.targets_mode ? &fr.target_poses : nullptr;
+    std::vector<const Points*> list;
+    if (all)
+      for (const Points& p : *all) list.push_back(&p);
+    else
+      for (const OutputClip& c : fr.clips)
+        for (const Points& p : c.frames) list.push_back(&p);
+    while (std::pow(10.0, width) <= static_cast<double>(list.size())) ++width;
+    for (std::size_t i = 0; i < list.size(); ++i) {
+      char name[64];
+      std::snprintf(name, sizeof name, "frame_%0*zu.obj", width, i);
+      const std::string p = (fs::path(s.frames_obj) / name).string();
+      detail::write_obj(p, *list[i], tgt.scene.mesh.F);
+    }
+    report.outputs.push_back(s.frames_obj);
+  }
+  WriteOptions wo;
+  wo.mode = fr.targets_mode ? WriteOptions::Mode::Targets : WriteOptions::Mode::Frames;
+  wo.interpolation = s.interpolation == "step" ? Interpolation::Step : Interpolation::Linear;
+  wo.quantize = s.quantize;
+  wo.max_error = s.max_error;
+  wo.keep_target_rig = s.keep_target_rig;
+  OutputContent content;
+  if (fr.targets_mode) {
+    for (std::size_t k = 0; k < fr.target_poses.size(); ++k)
+      content.targets.emplace_back(fr.target_names[k], std::move(fr.target_poses[k]));
+    content.animations = std::move(fr.weight_animations);
+  } else {
+    content.clips = std::move(fr.clips);
+  }
+  const WriteStats ws = write_gltf(s.output, tgt.asset, tgt.scene, content, wo, diag);
+  report.outputs.push_back(s.output);
+  report.counts["output_bytes"] = static_cast<double>(ws.bytes);
+  report.counts["morph_targets_written"] = static_cast<double>(ws.morph_targets);
+  report.time("write", sw.lap());
+  return report;
+}
+
+RunReport correspond(const CorrespondSettings& s, Diagnostics& diag) {
+  if (s.markers.empty()) throw UsageError("correspond needs --markers");
+  RunReport report;
+  Stopwatch sw;
+  Side src = detail::load_side(s.source, s.source_nodes, false, diag);
+  Side tgt = detail::load_side(s.target, s.target_nodes, false, diag);
+  report.inputs.push_back({"source", s.source, hash_file(s.source)});
+  report.inputs.push_back({"target", s.target, hash_file(s.target)});
+  report.inputs.push_back({"markers", s.markers, hash_file(s.markers)});
+  report.time("read", sw.lap());
+  const std::vector<Marker> markers = resolve_markers(read_markers(s.markers), src.welded, tgt.welded);
+  CorrespondOptions co;
+  if (s.threshold > 0) co.threshold = s.threshold;
+  const CorrespondResult r = dtx::correspond(src.welded.mesh, tgt.welded.mesh, markers, co, &diag);
+  const CorrespondReport& cr = r.report;
+  report.time("prealign", cr.prealign_seconds);
+  report.time("fit setup", cr.setup_seconds);
+  for (std::size_t i = 0; i < cr.steps.size(); ++i) {
+    const std::string name = i == 0 ? "fit phase 1" : "fit phase 2 step " + std::to_string(i);
+    report.time(name + " closest points", cr.steps[i].closest_seconds);
+    report.time(name + " solve", cr.steps[i].solve_seconds);
+  }
+  report.time("compatible triangles", cr.compatible_seconds);
+  sw.lap();
+  write_correspondence(s.output, r, correspondence_key(src.welded.mesh, tgt.welded.mesh, markers, co));
+  report.outputs.push_back(s.output);
+  if (!s.fitted.empty()) {
+    detail::write_obj(s.fitted, r.fitted, src.welded.mesh.F);
+    report.outputs.push_back(s.fitted);
+  }
+  report.time("write", sw.lap());
+  report.counts["markers"] = cr.markers;
+  report.counts["pairs"] = static_cast<double>(cr.pairs);
+  report.counts["source_unmatched"] = cr.source_unmatched;
+  report.counts["target_fallback"] = cr.target_fallback;
+  report.counts["fit_mean_distance"] = cr.mean_distance;
+  report.counts["fit_max_distance"] = cr.max_distance;
+  report.counts["flipped_triangles"] = cr.flipped_triangles;
+  report.counts["threshold"] = cr.threshold;
+  return report;
+}
+
+}  // namespace dtx

@@ -1,0 +1,55 @@
+#pragma once
+// Internal helpers shared by the pipeline commands.
+
+#include <chrono>
+#include <string>
+#include <vector>
+
+#include "dtx/asset.h"
+#include "dtx/diagnostics.h"
+#include "dtx/prepare.h"
+#include "dtx/sample.h"
+
+namespace dtx::detail {
+
+class Stopwatch {
+ public:
+  double lap() {
+    const auto now = std::chrono::steady_clock::now();
+    const double s = std::chrono::duration<double>(now - t_).count();
+    t_ = now;
+    return s;
+  }
+
+ private:
+  std::chrono::steady_clock::time_point t_ = std::chrono::steady_clock::now();
+};
+
+//! A source or target as the solver sees it.
+struct Side {
+  std::string path;
+  Asset asset;
+  SceneMesh scene;     //!< selected primitives, world space, rest pose
+  WeldedMesh welded;   //!< solver mesh
+};
+
+//! Lower-case extension without the dot.
+std::string extension(const std::string& path);
+bool is_static_mesh(const std::string& path);
+
+//! Nodes of meshes that some animation moves (skin joints, weights, or an
+//! animated node on the path to the root). Empty when nothing is animated.
+std::vector<std::string> animated_mesh_nodes(const Asset& asset);
+
+//! Reads a file and builds its scene mesh and welded solver mesh.
+Side load_side(const std::string& path, const std::vector<std::string>& nodes, bool animated_default,
+               Diagnostics& diag);
+
+//! Indices of the animations selected by name or index (all when empty).
+//! \throw UsageError naming the unknown clip and listing the known ones
+std::vector<int> select_animations(const Asset& asset, const std::vector<std::string>& wanted);
+
+//! Writes an OBJ of positions and triangles (1-based), atomically.
+void write_obj(const std::string& path, const Points& V, const Triangles& F);
+
+}  // namespace dtx::detail
