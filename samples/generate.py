@@ -191,7 +191,7 @@ def main():
             p = [0.25 * math.cos(ang), y, 0.25 * math.sin(ang)]
             r = 0.27 + 0.05 * math.cos(6 * math.pi * y / LENGTH)
             q = [r * math.cos(ang), y, r * math.sin(ang)]
-        markers["markers"].append({"name": name, "source": {"position": p}, "target": {"position": q}})
+        markers["markers"].append({"name": name, "source": p, "target": q})
     for name, doc in (("source.gltf", src), ("target.gltf", tgt), ("markers.json", markers)):
         with open(os.path.join(HERE, name), "w") as f:
             json.dump(doc, f, indent=1 if name == "markers.json" else None, separators=None if name == "markers.json" else (",", ":"))
