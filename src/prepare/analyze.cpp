@@ -2,7 +2,6 @@
 #include <array>
 #include <cstdint>
 #include <numeric>
-#include <unordered_set>
 
 #include <Eigen/Geometry>
 
@@ -76,16 +75,8 @@ MeshReport analyze(const TriMesh& mesh) {
   std::vector<char> referenced(mesh.V.rows(), 0);
   std::vector<std::uint64_t> edges;
   edges.reserve(static_cast<std::size_t>(mesh.F.rows()) * 3);
-  struct TriHash {
-    std::size_t operator()(const std::array<int, 3>& t) const {
-      std::uint64_t h = static_cast<std::uint32_t>(t[0]);
-      h = h * 0x9E3779B97F4A7C15ull ^ static_cast<std::uint32_t>(t[1]);
-      h = h * 0x9E3779B97F4A7C15ull ^ static_cast<std::uint32_t>(t[2]);
-      return static_cast<std::size_t>(h ^ (h >> 29));
-    }
-  };
-  std::unordered_set<std::array<int, 3>, TriHash> seen;
-  seen.reserve(static_cast<std::size_t>(mesh.F.rows()));
+  std::vector<std::array<int, 3>> sorted_triangles;  // vertex sets, for duplicates
+  sorted_triangles.reserve(static_cast<std::size_t>(mesh.F.rows()));
 
   for (Eigen::Index f = 0; f < mesh.F.rows(); ++f) {
     if (!valid_triangle(mesh, f)) {
@@ -108,8 +99,13 @@ MeshReport analyze(const TriMesh& mesh) {
       }
     }
     std::sort(t.begin(), t.end());
-    if (!seen.insert(t).second) ++r.duplicate_triangles;
+    sorted_triangles.push_back(t);
   }
+
+  // Every member of a group with one vertex set but the first is a duplicate.
+  std::sort(sorted_triangles.begin(), sorted_triangles.end());
+  for (std::size_t k = 1; k < sorted_triangles.size(); ++k)
+    if (sorted_triangles[k] == sorted_triangles[k - 1]) ++r.duplicate_triangles;
 
   std::sort(edges.begin(), edges.end());
   for (std::size_t s = 0; s < edges.size();) {
