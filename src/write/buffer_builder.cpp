@@ -12,6 +12,10 @@ namespace dtx {
 namespace {
 std::size_t pad4(std::size_t n) { return (n + 3) & ~std::size_t(3); }
 
+// JSON a sparse accessor costs beyond a dense one (its sparse object and one
+// more buffer view), so tiny accessors stay dense where that is smaller overall
+constexpr std::size_t kSparseJsonBytes = 160;
+
 int index_type_for(std::size_t max_index) {
   if (max_index <= 0xFF) return TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE;
   if (max_index <= 0xFFFF) return TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT;
@@ -140,7 +144,7 @@ DeltaResult BufferBuilder::add_delta(const Eigen::MatrixX3d& delta, const DeltaF
       pad4(nonzero.size() * std::size_t(component_size(itype))) + pad4(nonzero.size() * element);
   if (nonzero.empty()) {
     result.zero = true;  // an accessor without buffer view reads as zeros
-  } else if (format.allow_sparse && sparse_bytes < dense_bytes) {
+  } else if (format.allow_sparse && sparse_bytes + kSparseJsonBytes < dense_bytes) {
     std::vector<unsigned char> idx, val;
     for (std::size_t i : nonzero) {
       put_index(idx, i, itype);
@@ -183,7 +187,7 @@ DeltaResult BufferBuilder::add_scalars(const std::vector<float>& values, bool al
   DeltaResult result;
   if (nonzero.empty()) {
     result.zero = true;
-  } else if (allow_sparse && sparse_bytes < dense_bytes) {
+  } else if (allow_sparse && sparse_bytes + kSparseJsonBytes < dense_bytes) {
     std::vector<unsigned char> idx, val;
     for (std::size_t i : nonzero) {
       put_index(idx, i, itype);

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <numeric>
 
+#include <Eigen/SVD>
+
 namespace dtx {
 
 std::vector<int> weld_by_position(const Points& V, double tolerance) {
@@ -24,6 +26,21 @@ std::vector<int> weld_by_position(const Points& V, double tolerance) {
   return map;
 }
 
+namespace {
+// rest or deformed frame of a triangle: two edges and the area normal scaled
+// to edge length, so that a rigid motion maps the three columns exactly
+Eigen::Matrix3d triangle_frame(const Points& V, const Triangles& F, int f) {
+  const Eigen::Vector3d a = V.row(F(f, 0)), b = V.row(F(f, 1)), c = V.row(F(f, 2));
+  Eigen::Matrix3d E;
+  E.col(0) = b - a;
+  E.col(1) = c - a;
+  const Eigen::Vector3d n = E.col(0).cross(E.col(1));
+  const double l = n.norm();
+  E.col(2) = l > 0 ? Eigen::Vector3d(n / std::sqrt(l)) : Eigen::Vector3d::Zero();
+  return E;
+}
+}  // namespace
+
 NormalRotator::NormalRotator(const TriMesh& rest, const Eigen::MatrixX3d& normals, double tolerance) {
   const int nv = int(rest.V.rows()), nf = int(rest.F.rows());
   const std::vector<int> weld = weld_by_position(rest.V, tolerance);
@@ -33,10 +50,12 @@ NormalRotator::NormalRotator(const TriMesh& rest, const Eigen::MatrixX3d& normal
 
   // face area normals at rest and the faces around each welded vertex / original vertex
   Eigen::MatrixX3d area(nf, 3);
+  rest_frames_.resize(nf);
   std::vector<std::vector<int>> around(nv), own(nv);
   for (int f = 0; f < nf; ++f) {
     const Eigen::Vector3d a = rest.V.row(rest.F(f, 0)), b = rest.V.row(rest.F(f, 1)), c = rest.V.row(rest.F(f, 2));
     area.row(f) = (b - a).cross(c - a);
+    rest_frames_[f] = triangle_frame(rest.V, F_, f);
     for (int k = 0; k < 3; ++k) {
       own[rest.F(f, k)].push_back(f);
       if (F_(f, k) != F_(f, (k + 1) % 3) && F_(f, k) != F_(f, (k + 2) % 3)) around[F_(f, k)].push_back(f);
@@ -69,18 +88,35 @@ NormalRotator::NormalRotator(const TriMesh& rest, const Eigen::MatrixX3d& normal
 }
 
 std::vector<Eigen::Quaterniond> NormalRotator::rotations(const Points& deformed) const {
+  // Per vertex: the rotation best mapping its triangles' rest frames onto the
+  // deformed ones (polar factor of sum D R^T, exact for rigid motions), then
+  // corrected by the smallest rotation that takes the rotated rest
+  // area-weighted normal onto the deformed one (flat shading stays flat).
   const int nf = int(F_.rows()), nv = int(rest_sum_.rows());
   Eigen::MatrixX3d area(nf, 3);
+  std::vector<Eigen::Matrix3d> cov(nf);
   for (int f = 0; f < nf; ++f) {
-    const Eigen::Vector3d a = deformed.row(F_(f, 0)), b = deformed.row(F_(f, 1)), c = deformed.row(F_(f, 2));
-    area.row(f) = (b - a).cross(c - a);
+    const Eigen::Matrix3d D = triangle_frame(deformed, F_, f);
+    area.row(f) = D.col(0).cross(D.col(1)).transpose();
+    cov[f] = D * rest_frames_[f].transpose();
   }
   std::vector<Eigen::Quaterniond> out(nv, Eigen::Quaterniond::Identity());
   for (int v = 0; v < nv; ++v) {
+    if (start_[v] == start_[v + 1]) continue;
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-    for (int k = start_[v]; k < start_[v + 1]; ++k) sum += area.row(faces_[k]);
-    const Eigen::Vector3d r = rest_sum_.row(v);
-    if (r.squaredNorm() > 0 && sum.squaredNorm() > 0) out[v] = Eigen::Quaterniond::FromTwoVectors(r, sum);
+    Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
+    for (int k = start_[v]; k < start_[v + 1]; ++k) {
+      sum += area.row(faces_[k]).transpose();
+      M += cov[faces_[k]];
+    }
+    Eigen::JacobiSVD<Eigen::Matrix3d> svd(M, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    Eigen::Matrix3d U = svd.matrixU();
+    if ((U * svd.matrixV().transpose()).determinant() < 0) U.col(2) = -U.col(2);
+    Eigen::Quaterniond R(U * svd.matrixV().transpose());
+    const Eigen::Vector3d r = rest_sum_.row(v).transpose();
+    if (r.squaredNorm() > 0 && sum.squaredNorm() > 0)
+      R = Eigen::Quaterniond::FromTwoVectors(R * r, sum) * R;
+    out[v] = R.normalized();
   }
   return out;
 }

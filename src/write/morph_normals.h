@@ -1,7 +1,9 @@
 #pragma once
 // Internal: normals (and tangents) that follow a deformation. Each original
-// vertex's normal is rotated by the rotation taking the area-weighted normal
-// of a set of its triangles at rest to the same sum when deformed. The set is
+// vertex's normal is rotated by the rotation that best maps a set of its
+// triangles at rest onto the same triangles deformed (exact for rigid
+// motions), corrected so that the set's area-weighted normal maps exactly onto
+// its deformed counterpart. The set is
 // the vertex's own triangles when it is flat-shaded (its normal equals theirs),
 // else the triangles around its welded position whose rest normals lie within
 // 60 degrees of its normal, so seam-split copies keep their own normals and
@@ -33,6 +35,7 @@ class NormalRotator {
   Triangles F_;  // welded
   std::vector<int> start_, faces_;  // per vertex: faces_[start_[v] .. start_[v+1])
   Eigen::MatrixX3d rest_sum_;       // per vertex: area-weighted rest normal of its set
+  std::vector<Eigen::Matrix3d> rest_frames_;  // per welded triangle: two edges and a scaled normal
 };
 
 }  // namespace dtx

@@ -1,0 +1,429 @@
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <filesystem>
+
+#include "dtx/error.h"
+#include "dtx/read.h"
+#include "dtx/sample.h"
+#include "dtx/write.h"
+#include "js_tools.h"
+#include "read/tinygltf.h"
+
+using namespace dtx;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string gltf_asset(const std::string& rel) { return std::string(DTX_SHARED_DATA) + "/gltf/" + rel; }
+
+struct Loaded {
+  Asset asset;
+  SceneMesh scene;
+};
+
+tinygltf::Model load_model(const std::string& path) {
+  tinygltf::TinyGLTF io;
+  io.SetImageLoader([](tinygltf::Image*, const int, std::string*, std::string*, int, int, const unsigned char*, int,
+                       void*) { return true; },
+                    nullptr);
+  tinygltf::Model m;
+  std::string err, warn;
+  const bool ok = path.size() > 4 && path.substr(path.size() - 4) == ".glb"
+                      ? io.LoadBinaryFromFile(&m, &err, &warn, path)
+                      : io.LoadASCIIFromFile(&m, &err, &warn, path);
+  INFO(err);
+  REQUIRE(ok);
+  return m;
+}
+
+Loaded load(const std::string& path) {
+  Diagnostics diag;
+  Loaded l;
+  l.asset = read_asset(path, diag);
+  l.scene = scene_mesh(l.asset);
+  return l;
+}
+
+// Worst distance between three.js's morphed positions at time index ti and
+// the expected SceneMesh positions, over every instance.
+double worst_distance(const nlohmann::json& check, std::size_t ti, const SceneMesh& scene, const WriteStats& stats,
+                      const Points& expected) {
+  const auto& meshes = check["meshes"];
+  const auto& flat = check["frames"][ti];
+  double worst = 0;
+  for (std::size_t i = 0; i < scene.instances.size(); ++i) {
+    const Instance& inst = scene.instances[i];
+    std::size_t offset = 0;
+    bool found = false;
+    for (const auto& m : meshes) {
+      const std::size_t n = m["vertices"].get<std::size_t>();
+      if (m["node"].is_number() && m["node"].get<int>() == stats.instance_nodes[i] &&
+          m["mesh"].get<int>() == stats.instance_meshes[i] && m["primitive"].get<int>() == inst.primitive) {
+        REQUIRE(int(n) == inst.vertex_count);
+        for (int v = 0; v < inst.vertex_count; ++v)
+          for (int c = 0; c < 3; ++c)
+            worst = std::max(worst, std::abs(flat[(offset + v) * 3 + c].get<double>() -
+                                             expected(inst.first_vertex + v, c)));
+        found = true;
+        break;
+      }
+      offset += n;
+    }
+    INFO("instance " << i << " (output node " << stats.instance_nodes[i] << ")");
+    REQUIRE(found);
+  }
+  return worst;
+}
+
+// A skinned walk as frames: the asset's own animation 0 sampled at its keys.
+OutputContent own_clips(const Loaded& l, int max_frames = 0) {
+  Diagnostics diag;
+  OutputContent c;
+  for (Clip& clip : sample_animations(l.asset, l.scene, {0}, {}, diag)) {
+    OutputClip oc;
+    oc.name = clip.name;
+    const std::size_t n = max_frames > 0 ? std::min<std::size_t>(max_frames, clip.times.size()) : clip.times.size();
+    oc.times.assign(clip.times.begin(), clip.times.begin() + n);
+    oc.frames.assign(clip.frames.begin(), clip.frames.begin() + n);
+    c.clips.push_back(std::move(oc));
+  }
+  return c;
+}
+
+// Targets mode content from the asset's own morph targets and weights animations.
+OutputContent own_targets(const Loaded& l) {
+  OutputContent c;
+  const Instance& inst = l.scene.instances.front();
+  const Mesh& mesh = l.asset.meshes[inst.mesh];
+  const std::size_t n = mesh.primitives.front().targets.size();
+  for (std::size_t k = 0; k < n; ++k) {
+    std::vector<double> w(n, 0.0);
+    w[k] = 1.0;
+    const std::string name = k < mesh.target_names.size() ? mesh.target_names[k] : "t" + std::to_string(k);
+    c.targets.push_back({name, pose_with_weights(l.asset, l.scene, {{inst.mesh, w}})});
+  }
+  for (const Animation& a : l.asset.animations) c.animations.push_back(a);
+  return c;
+}
+
+void check_frames_with_three(const std::string& file, const Loaded& l, const OutputContent& content,
+                             const WriteStats& stats, double tolerance) {
+  for (std::size_t a = 0; a < content.clips.size(); ++a) {
+    const OutputClip& clip = content.clips[a];
+    std::vector<std::size_t> picks = {0, clip.times.size() / 3, clip.times.size() / 2, clip.times.size() - 1};
+    std::vector<double> times;
+    for (std::size_t p : picks) times.push_back(clip.times[p]);
+    const nlohmann::json check = test::morph_check(file, int(a), times);
+    for (std::size_t i = 0; i < picks.size(); ++i) {
+      INFO(file << " clip " << clip.name << " frame " << picks[i]);
+      CHECK(worst_distance(check, i, l.scene, stats, clip.frames[picks[i]]) <= tolerance);
+    }
+  }
+}
+
+}  // namespace
+
+TEST_CASE("AnimatedMorphCube: targets mode keeps targets, names and the weights animation", "[write][gltf]") {
+  const Loaded l = load(gltf_asset("AnimatedMorphCube/AnimatedMorphCube.gltf"));
+  OutputContent content = own_targets(l);
+  REQUIRE(content.targets.size() == 2);
+  WriteOptions opt;
+  opt.mode = WriteOptions::Mode::Targets;
+  const double diag = bbox_diagonal(l.scene.mesh.V);
+  for (const char* ext : {".glb", ".gltf"}) {
+    const std::string file = test::out_dir() + "/morph_cube_targets" + ext;
+    Diagnostics d;
+    const WriteStats stats = write_gltf(file, l.asset, l.scene, content, opt, d);
+    CHECK(stats.morph_targets == 2);
+    CHECK(stats.bytes == fs::file_size(file) + (std::string(ext) == ".gltf"
+                                                    ? fs::file_size(test::out_dir() + "/morph_cube_targets.bin")
+                                                    : 0));
+    test::require_valid(file);
+
+    // three.js plays the copied animation like dtx samples the source
+    Diagnostics sd;
+    const std::vector<Clip> src = sample_animations(l.asset, l.scene, {0}, {}, sd);
+    std::vector<std::size_t> picks = {0, 20, 63, 100, src[0].times.size() - 1};
+    std::vector<double> times;
+    for (std::size_t p : picks) times.push_back(src[0].times[p]);
+    const nlohmann::json check = test::morph_check(file, 0, times);
+    for (std::size_t i = 0; i < picks.size(); ++i)
+      CHECK(worst_distance(check, i, l.scene, stats, src[0].frames[picks[i]]) <= 1e-5 * diag);
+
+    // write -> read round trip
+    Diagnostics rd;
+    const Asset back = read_asset(file, rd);
+    REQUIRE(back.meshes.size() == l.asset.meshes.size());
+    const Primitive& p0 = l.asset.meshes[0].primitives[0];
+    const Primitive& p1 = back.meshes[0].primitives[0];
+    REQUIRE(p1.targets.size() == 2);
+    CHECK(back.meshes[0].target_names == std::vector<std::string>{content.targets[0].name, content.targets[1].name});
+    CHECK(p1.position.isApprox(p0.position, 1e-7));
+    CHECK(p1.triangles == p0.triangles);
+    for (int k = 0; k < 2; ++k) {
+      CHECK((p1.targets[k].position - p0.targets[k].position).cwiseAbs().maxCoeff() <= 1e-6 * diag);
+      REQUIRE(p1.targets[k].normal.rows() == p0.position.rows());
+      REQUIRE(p1.targets[k].tangent.rows() == p0.position.rows());
+    }
+    REQUIRE(back.animations.size() == 1);
+    CHECK(back.animations[0].name == l.asset.animations[0].name);
+    REQUIRE(back.animations[0].channels.size() == 1);
+    const Channel& c0 = l.asset.animations[0].channels[0];
+    const Channel& c1 = back.animations[0].channels[0];
+    CHECK(c1.path == AnimPath::Weights);
+    CHECK(c1.interpolation == c0.interpolation);
+    CHECK(c1.input.size() == c0.input.size());
+    CHECK((c1.output - c0.output).cwiseAbs().maxCoeff() < 1e-6);
+  }
+}
+
+TEST_CASE("SparseMorphCube: targets mode round-trips the sparse-stored target", "[write][gltf]") {
+  const Loaded l = load(gltf_asset("SparseMorphCube/singleBlendshapeCube_sparse.glb"));
+  OutputContent content = own_targets(l);
+  REQUIRE(content.targets.size() == 1);
+  WriteOptions opt;
+  opt.mode = WriteOptions::Mode::Targets;
+  const std::string file = test::out_dir() + "/sparse_cube_targets.glb";
+  Diagnostics d;
+  const WriteStats stats = write_gltf(file, l.asset, l.scene, content, opt, d);
+  // 24 vertices: a sparse accessor's JSON outweighs the bytes it saves
+  CHECK(stats.sparse_accessors == 0);
+  test::require_valid(file);
+  Diagnostics rd;
+  const Asset back = read_asset(file, rd);
+  const double diag = bbox_diagonal(l.scene.mesh.V);
+  REQUIRE(back.meshes[0].primitives[0].targets.size() == 1);
+  CHECK((back.meshes[0].primitives[0].targets[0].position - l.asset.meshes[0].primitives[0].targets[0].position)
+            .cwiseAbs()
+            .maxCoeff() <= 1e-6 * diag);
+  if (!content.animations.empty()) {
+    Diagnostics sd;
+    const std::vector<Clip> src = sample_animations(l.asset, l.scene, {0}, {}, sd);
+    std::vector<double> times;
+    for (std::size_t i = 0; i < src[0].times.size(); i += std::max<std::size_t>(1, src[0].times.size() / 5))
+      times.push_back(src[0].times[i]);
+    const nlohmann::json check = test::morph_check(file, 0, times);
+    for (std::size_t i = 0; i < times.size(); ++i)
+      CHECK(worst_distance(check, i, l.scene, stats, src[0].frames[i * std::max<std::size_t>(1, src[0].times.size() / 5)]) <= 1e-5 * diag);
+  } else {
+    WARN("SparseMorphCube has no animation");
+  }
+}
+
+TEST_CASE("Sparse targets: a target moving a few vertices is sparse and smaller", "[write][gltf]") {
+  const Loaded l = load(gltf_asset("CesiumMan/CesiumMan.glb"));
+  const Points& V = l.scene.mesh.V;
+  const double top = V.col(1).maxCoeff(), d = bbox_diagonal(V);
+  OutputContent content;
+  Points head = V;
+  for (Eigen::Index v = 0; v < V.rows(); ++v)
+    if (V(v, 1) > top - 0.1 * d) head(v, 0) += 0.01 * d;
+  content.targets.push_back({"head", head});
+  content.targets.push_back({"none", V});
+  WriteOptions opt;
+  opt.mode = WriteOptions::Mode::Targets;
+  const std::string file = test::out_dir() + "/cesium_sparse_targets.glb";
+  Diagnostics wd;
+  const WriteStats sparse = write_gltf(file, l.asset, l.scene, content, opt, wd);
+  CHECK(sparse.sparse_accessors >= 2);  // head POSITION and NORMAL
+  CHECK(sparse.zero_accessors >= 1);    // "none" POSITION
+  test::require_valid(file);
+  opt.sparse = false;
+  const std::string dense_file = test::out_dir() + "/cesium_dense_targets.glb";
+  const WriteStats dense = write_gltf(dense_file, l.asset, l.scene, content, opt, wd);
+  CHECK(dense.sparse_accessors == 0);
+  CHECK(dense.bytes > sparse.bytes);
+  test::require_valid(dense_file);
+  Diagnostics rd;
+  const Asset back = read_asset(file, rd);
+  const Primitive& p = back.meshes[back.nodes[sparse.instance_nodes[0]].mesh].primitives[0];
+  REQUIRE(p.targets.size() == 2);
+  CHECK((p.targets[0].position - (head - V)).cwiseAbs().maxCoeff() <= 1e-6 * d);
+  CHECK(p.targets[1].position.cwiseAbs().maxCoeff() == 0.0);
+}
+
+TEST_CASE("CesiumMan: a skinned walk as frames, bind-pose mesh without the skin", "[write][gltf][skin]") {
+  const Loaded l = load(gltf_asset("CesiumMan/CesiumMan.glb"));
+  const OutputContent content = own_clips(l);
+  REQUIRE(!content.clips.empty());
+  const double diag = bbox_diagonal(l.scene.mesh.V);
+  const std::string file = test::out_dir() + "/cesium_frames.glb";
+  Diagnostics d;
+  const WriteStats stats = write_gltf(file, l.asset, l.scene, content, {}, d);
+  CHECK(stats.morph_targets == int(content.clips[0].frames.size()));
+  test::require_valid(file);
+  check_frames_with_three(file, l, content, stats, 1e-5 * diag);
+
+  Diagnostics rd;
+  const Asset back = read_asset(file, rd);
+  CHECK(back.skins.empty());
+  REQUIRE(back.animations.size() == 1);
+  CHECK(back.animations[0].name == l.asset.animations[0].name);
+
+  // the scene is kept: material, texture, embedded image, UVs; no skin attributes
+  const tinygltf::Model out = load_model(file);
+  const tinygltf::Model src = load_model(gltf_asset("CesiumMan/CesiumMan.glb"));
+  CHECK(out.materials.size() == src.materials.size());
+  CHECK(out.textures.size() == src.textures.size());
+  REQUIRE(out.images.size() == src.images.size());
+  CHECK(out.images[0].bufferView >= 0);
+  CHECK(out.images[0].mimeType == "image/jpeg");
+  const auto& prim = out.meshes[0].primitives[0];
+  CHECK(prim.attributes.count("TEXCOORD_0") == 1);
+  CHECK(prim.attributes.count("JOINTS_0") == 0);
+  CHECK(prim.attributes.count("WEIGHTS_0") == 0);
+  CHECK(prim.material == src.meshes[0].primitives[0].material);
+  const int node = stats.instance_nodes[0];
+  const auto& roots = out.scenes[out.defaultScene].nodes;
+  CHECK(std::find(roots.begin(), roots.end(), node) != roots.end());
+}
+
+TEST_CASE("CesiumMan: keep_target_rig, quantize, max_error and gltf+bin outputs validate and play back",
+          "[write][gltf][skin]") {
+  const Loaded l = load(gltf_asset("CesiumMan/CesiumMan.gltf"));
+  const OutputContent content = own_clips(l);
+  const double diag = bbox_diagonal(l.scene.mesh.V);
+
+  SECTION("keep_target_rig") {
+    WriteOptions opt;
+    opt.keep_target_rig = true;
+    const std::string file = test::out_dir() + "/cesium_rig.glb";
+    Diagnostics d;
+    const WriteStats stats = write_gltf(file, l.asset, l.scene, content, opt, d);
+    test::require_valid(file);
+    check_frames_with_three(file, l, content, stats, 1e-5 * diag);
+    Diagnostics rd;
+    CHECK(read_asset(file, rd).skins.size() == 1);
+  }
+  SECTION("quantize") {
+    WriteOptions opt;
+    opt.quantize = true;
+    const std::string file = test::out_dir() + "/cesium_quantized.glb";
+    Diagnostics d;
+    const WriteStats stats = write_gltf(file, l.asset, l.scene, content, opt, d);
+    test::require_valid(file);
+    // worst delta over the walk bounds the int16 step
+    double step = 0;
+    for (const Points& f : content.clips[0].frames) step = std::max(step, (f - l.scene.mesh.V).cwiseAbs().maxCoeff());
+    step /= 32767.0;
+    check_frames_with_three(file, l, content, stats, 1e-5 * diag + 2 * step);
+  }
+  SECTION("max_error") {
+    WriteOptions opt;
+    opt.max_error = 1e-3;
+    const std::string file = test::out_dir() + "/cesium_basis.glb";
+    Diagnostics d;
+    const WriteStats stats = write_gltf(file, l.asset, l.scene, content, opt, d);
+    CHECK(stats.basis_size >= 1);
+    CHECK(stats.basis_size < int(content.clips[0].frames.size()));
+    CHECK(stats.basis_error <= 1e-3);
+    CHECK(stats.bytes_saved > 0);
+    test::require_valid(file);
+    check_frames_with_three(file, l, content, stats, 1e-3 * diag + 1e-5 * diag);
+  }
+  SECTION("gltf + bin, step interpolation") {
+    WriteOptions opt;
+    opt.interpolation = Interpolation::Step;
+    const std::string file = test::out_dir() + "/cesium_step.gltf";
+    Diagnostics d;
+    const WriteStats stats = write_gltf(file, l.asset, l.scene, content, opt, d);
+    REQUIRE(fs::exists(test::out_dir() + "/cesium_step.bin"));
+    test::require_valid(file);
+    const OutputClip& clip = content.clips[0];
+    // between keys 3 and 4 STEP holds key 3
+    const double t = 0.5 * (clip.times[3] + clip.times[4]);
+    const nlohmann::json check = test::morph_check(file, 0, {t});
+    CHECK(worst_distance(check, 0, l.scene, stats, clip.frames[3]) <= 1e-5 * diag);
+  }
+}
+
+TEST_CASE("CesiumMan Draco: written uncompressed with a warning", "[write][gltf][draco]") {
+  const Loaded l = load(gltf_asset("CesiumMan/CesiumMan_draco.glb"));
+  const OutputContent content = own_clips(l, 12);
+  const double diag = bbox_diagonal(l.scene.mesh.V);
+  const std::string file = test::out_dir() + "/cesium_draco_frames.glb";
+  Diagnostics d;
+  const WriteStats stats = write_gltf(file, l.asset, l.scene, content, {}, d);
+  bool warned = false;
+  for (const std::string& w : d.warnings()) warned = warned || w.find("Draco") != std::string::npos;
+  CHECK(warned);
+  test::require_valid(file);
+  check_frames_with_three(file, l, content, stats, 1e-5 * diag);
+  Diagnostics rd;
+  const Asset back = read_asset(file, rd);
+  CHECK(std::find(back.extensions_used.begin(), back.extensions_used.end(), "KHR_draco_mesh_compression") ==
+        back.extensions_used.end());
+}
+
+TEST_CASE("OBJ target: frames on the camel, normals follow a rigid motion", "[write][obj]") {
+  Diagnostics diag;
+  Loaded l;
+  l.asset = read_asset(std::string(DTX_SHARED_DATA) + "/sumner/camel-reference.obj", diag);
+  l.scene = scene_mesh(l.asset);
+  const Points& V = l.scene.mesh.V;
+  const Eigen::RowVector3d center = V.colwise().mean();
+  const double d = bbox_diagonal(V);
+  // frames: a rigid turn, then a bend growing along x
+  OutputContent content;
+  OutputClip clip;
+  clip.name = "bend";
+  for (int f = 0; f < 5; ++f) {
+    const double angle = 0.2 * f;
+    const Eigen::Matrix3d R = Eigen::AngleAxisd(angle, Eigen::Vector3d::UnitY()).toRotationMatrix();
+    Points P = ((V.rowwise() - center) * R.transpose()).rowwise() + center;
+    if (f >= 3)
+      for (Eigen::Index v = 0; v < P.rows(); ++v) P(v, 1) += 0.05 * d * std::sin(3.0 * (V(v, 0) - center(0)) / d);
+    clip.times.push_back(f / 24.0);
+    clip.frames.push_back(P);
+  }
+  content.clips.push_back(clip);
+  const std::string file = test::out_dir() + "/camel_frames.glb";
+  Diagnostics wd;
+  const WriteStats stats = write_gltf(file, l.asset, l.scene, content, {}, wd);
+  CHECK(stats.morph_targets == 5);
+  test::require_valid(file);
+  check_frames_with_three(file, l, content, stats, 1e-5 * d);
+
+  // rigid frame 2: every normal is rotated by the same rotation
+  Diagnostics rd;
+  const Asset back = read_asset(file, rd);
+  const Primitive& p = back.meshes[0].primitives[0];
+  REQUIRE(p.targets.size() == 5);
+  REQUIRE(p.normal.rows() == V.rows());
+  REQUIRE(p.targets[2].normal.rows() == V.rows());
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  double worst = 0;
+  for (Eigen::Index v = 0; v < V.rows(); ++v) {
+    const Eigen::Vector3d n0 = p.normal.row(v).transpose();
+    const Eigen::Vector3d n1 = n0 + p.targets[2].normal.row(v).transpose();
+    worst = std::max(worst, (n1.normalized() - R * n0.normalized()).norm());
+  }
+  CHECK(worst < 1e-4);
+}
+
+TEST_CASE("write_gltf is atomic and checks its content", "[write]") {
+  const Loaded l = load(gltf_asset("AnimatedMorphCube/AnimatedMorphCube.gltf"));
+  OutputContent content;
+  OutputClip clip;
+  clip.name = "bad";
+  clip.times = {0.0, 1.0};
+  clip.frames = {l.scene.mesh.V, Points::Zero(3, 3)};
+  content.clips.push_back(clip);
+  const std::string file = test::out_dir() + "/must_not_exist.gltf";
+  fs::remove(file);
+  fs::remove(test::out_dir() + "/must_not_exist.bin");
+  Diagnostics d;
+  CHECK_THROWS_AS(write_gltf(file, l.asset, l.scene, content, {}, d), UsageError);
+  CHECK(!fs::exists(file));
+  CHECK(!fs::exists(test::out_dir() + "/must_not_exist.bin"));
+  content.clips[0].frames[1] = l.scene.mesh.V;
+  CHECK_THROWS_AS(write_gltf(test::out_dir() + "/no/such/dir/out.glb", l.asset, l.scene, content, {}, d), Error);
+  CHECK_THROWS_AS(write_gltf(test::out_dir() + "/out.fbx", l.asset, l.scene, content, {}, d), UsageError);
+  content.clips[0].times = {1.0, 1.0};
+  CHECK_THROWS_AS(write_gltf(file, l.asset, l.scene, content, {}, d), UsageError);
+  CHECK(!fs::exists(file));
+  // no temporaries left behind
+  for (const auto& e : fs::directory_iterator(test::out_dir()))
+    CHECK(e.path().filename().string().find(".tmp-") == std::string::npos);
+}
