@@ -86,7 +86,7 @@ Poser::Poser(const Asset& asset, const SceneMesh& scene) : asset_(asset), vertic
         if (j < 0 || j >= static_cast<int>(asset.nodes.size()))
           throw InputError(where + ": skin " + std::to_string(skin_index) + " joint " + std::to_string(j) +
                            " is not a node");
-      if (skin.inverse_bind_matrices.size() != skin.joints.size())
+      if (!skin.inverse_bind_matrices.empty() && skin.inverse_bind_matrices.size() != skin.joints.size())
         throw InputError(where + ": skin " + std::to_string(skin_index) + " has " +
                          std::to_string(skin.inverse_bind_matrices.size()) + " inverse bind matrices for " +
                          std::to_string(skin.joints.size()) + " joints");
@@ -157,7 +157,10 @@ void Poser::pose(const std::vector<NodeState>& state, Points& out) const {
     const Skin& skin = asset_.skins[d.skin];
     joint_matrix.resize(skin.joints.size());
     for (std::size_t j = 0; j < skin.joints.size(); ++j)
-      joint_matrix[j] = (world[skin.joints[j]].matrix() * skin.inverse_bind_matrices[j]).topRows<3>();
+      if (skin.inverse_bind_matrices.empty())  // glTF: identity when absent
+        joint_matrix[j] = world[skin.joints[j]].matrix().topRows<3>();
+      else
+        joint_matrix[j] = (world[skin.joints[j]].matrix() * skin.inverse_bind_matrices[j]).topRows<3>();
     for (Eigen::Index v = 0; v < p.cols(); ++v) {
       Eigen::Matrix<double, 3, 4> m = Eigen::Matrix<double, 3, 4>::Zero();
       for (int k = d.offset[v]; k < d.offset[v + 1]; ++k) m += d.weight[k] * joint_matrix[d.joint[k]];

@@ -308,6 +308,17 @@ TEST_CASE("linear blend skinning: morph first, then skin; several joint sets; no
   CHECK((c.frames[1].row(1).transpose() - j1m(Vector3d(1, 0, 0))).norm() < 1e-12);
   CHECK((c.frames[1].row(2).transpose() - j1m(Vector3d(0, 1, 0))).norm() < 1e-12);
 
+  // Without inverse bind matrices (identity) joint 1's world matrix applies directly.
+  a.skins[0].inverse_bind_matrices.clear();
+  const dtx::Clip no_ibm = sample_one(a, s);
+  CHECK((no_ibm.frames[1].row(1).transpose() - (Vector3d(1, 0, 0) + r * Vector3d(1, 0, 0))).norm() < 1e-12);
+
+  // Animating the skinned node itself changes nothing (glTF ignores its transform).
+  a.animations[0].channels.push_back(channel(0, dtx::AnimPath::Translation, dtx::Interpolation::Linear, {0, 1},
+                                             rows({{5, 5, 5}, {9, 9, 9}})));
+  const dtx::Clip moved = sample_one(a, s);
+  CHECK(moved.frames[1] == no_ibm.frames[1]);
+
   // A joint index outside the skin is an input error, not a crash.
   p.joints(1, 0) = 5;
   CHECK_THROWS_AS(dtx::sample_animations(a, s, {0}, {}, *std::make_unique<dtx::Diagnostics>()), dtx::InputError);
