@@ -5,6 +5,7 @@
 //! then pair triangles whose centroids are close and whose normals agree.
 //! See docs/correspondence.md.
 
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -23,10 +24,10 @@ struct CorrespondOptions {
   double w_identity = 0.001;
   //! Phase 2: one solve per entry, closest valid points updated before each.
   //! Default: geometric, 1 to 5000 in four steps (ratio 5000^(1/3) = 17.1).
-  std::vector<double> w_closest = {1.0, 17.0998, 292.401, 5000.0};
+  std::vector<double> w_closest = {1.0, std::cbrt(5000.0), std::cbrt(5000.0 * 5000.0), 5000.0};
   //! Compatible-triangle centroid distance threshold, as a multiple of the
   //! target's mean edge length.
-  double threshold = 2.0;
+  double threshold = 1.0;
   int threads = 2;  //!< threads for the nearest-point queries
 };
 

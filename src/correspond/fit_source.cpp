@@ -335,6 +335,7 @@ Points fit_source(const TriMesh& source, const TriMesh& target, const std::vecto
   rep.distance_seconds = seconds_since(t_dist);
 
   Points X = (Y * unit).rowwise() + origin;
+  for (int v : fixed_list) X.row(v) = target.V.row(fixed_target[v]);  // exact, not through the unit scaling
   rep.total_seconds = seconds_since(t_begin);
   return X;
 }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <exception>
 #include <thread>
 
 #include <nanoflann.hpp>
@@ -200,13 +201,26 @@ void parallel_for(int n, int threads, const std::function<void(int, int)>& body)
     return;
   }
   std::vector<std::thread> pool;
+  std::vector<std::exception_ptr> errors(threads);
   const int chunk = (n + threads - 1) / threads;
   for (int t = 1; t < threads; ++t) {
     const int b = std::min(n, t * chunk), e = std::min(n, (t + 1) * chunk);
-    pool.emplace_back([&body, b, e] { body(b, e); });
+    pool.emplace_back([&body, &errors, t, b, e] {
+      try {
+        body(b, e);
+      } catch (...) {
+        errors[t] = std::current_exception();
+      }
+    });
   }
-  body(0, std::min(n, chunk));
+  try {
+    body(0, std::min(n, chunk));
+  } catch (...) {
+    errors[0] = std::current_exception();
+  }
   for (auto& th : pool) th.join();
+  for (auto& e : errors)
+    if (e) std::rethrow_exception(e);
 }
 
 }  // namespace dtx::detail
