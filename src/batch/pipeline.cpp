@@ -340,6 +340,13 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
     }
     report.outputs.push_back(s.frames_obj);
   }
+  {
+    // Pipelines write into fresh folder trees: make the output's folder.
+    std::error_code ec;
+    const fs::path parent = fs::path(s.output).parent_path();
+    if (!parent.empty()) fs::create_directories(parent, ec);
+    if (ec) throw WriteError(s.output + ": cannot create its folder: " + ec.message());
+  }
   WriteOptions wo;
   wo.mode = fr.targets_mode ? WriteOptions::Mode::Targets : WriteOptions::Mode::Frames;
   wo.interpolation = s.interpolation == "step" ? Interpolation::Step : Interpolation::Linear;
