@@ -5,6 +5,7 @@
 //! correspondence); each source frame then costs one O(n) right-hand side and
 //! a back-substitution. See docs/transfer.md for the equations and the code.
 
+#include <cstddef>
 #include <memory>
 #include <optional>
 #include <vector>
@@ -33,8 +34,10 @@ struct TransferOptions {
   //! lengths) (1 for equilateral, 0 for zero area) is below this are
   //! degenerate: dropped from the energy and counted in TransferStats.
   double degenerate_quality = 1e-6;
-  //! Frames per back-substitution (each frame is 3 right-hand-side columns).
+  //! Frames per back-substitution (each frame is 3 right-hand-side columns),
+  //! lowered where the right-hand-side block would exceed max_block_bytes.
   int block_frames = 32;
+  std::size_t max_block_bytes = std::size_t(256) << 20;
   //! Threads for right-hand-side assembly (parallel over frames); 0 = all
   //! hardware threads. OpenBLAS is never running while these do.
   int threads = 0;
@@ -67,6 +70,11 @@ struct TransferStats {
   long factor_nonzeros = 0;
   double build_seconds = 0;             //!< gradients, matrix assembly, components
   double factor_seconds = 0;            //!< CHOLMOD analyze + factorize
+  // Accumulated over all solve() calls:
+  long frames_solved = 0;
+  double rhs_seconds = 0;               //!< right-hand-side assembly (parallel over frames)
+  double backsub_seconds = 0;           //!< CHOLMOD back-substitutions
+  double finish_seconds = 0;            //!< anchoring, pins, output positions
   Eigen::Matrix3d displacement_map = Eigen::Matrix3d::Identity();  //!< scale*rotation used
 };
 
@@ -108,6 +116,7 @@ class DeformationTransfer {
   //! One frame.
   Points solve(const Points& source_frame) const;
 
+  //! Counts and timings; the solve timings are updated by solve().
   const TransferStats& stats() const;
 
  private:

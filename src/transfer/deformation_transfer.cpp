@@ -24,6 +24,14 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 using SpMat = Eigen::SparseMatrix<double>;
+using RowPoints = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
+
+// Eigen's wrapper with the factor exposed, for cholmod_solve2 (which reuses
+// its solution and workspace buffers across back-substitutions).
+class Factor : public Eigen::CholmodSupernodalLLT<SpMat> {
+ public:
+  cholmod_factor* factor() { return m_cholmodFactor; }
+};
 
 double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
@@ -34,7 +42,7 @@ double seconds_since(Clock::time_point t0) {
 //! same positions later are bitwise equal (the rest pose then yields an
 //! exactly zero right-hand side). A zero-area deformed triangle gets e4 = 0,
 //! the limit of n/sqrt(|n|).
-[[gnu::noinline]] Eigen::Matrix3d triangle_frame(const Points& X, int a, int b, int c) {
+[[gnu::noinline]] Eigen::Matrix3d triangle_frame(const RowPoints& X, int a, int b, int c) {
   const Eigen::Vector3d v1 = X.row(a).transpose();
   const Eigen::Vector3d e1 = X.row(b).transpose() - v1;
   const Eigen::Vector3d e2 = X.row(c).transpose() - v1;
@@ -123,6 +131,7 @@ struct DeformationTransfer::Impl {
   TransferStats stats;
 
   Points source_rest;
+  RowPoints source_rest_rows;  // row-major copy: the per-frame loops read whole vertices
   Triangles source_F;
   Points target_rest;
   Triangles target_F;
@@ -134,6 +143,12 @@ struct DeformationTransfer::Impl {
   std::vector<int> energy_tri;             // target triangle index
   std::vector<Eigen::Matrix3d> energy_D;   // rows: D for v1, v2, v3 (reduced eq. 5)
   std::vector<int> pair_start, pair_src;   // CSR: source triangles of each energy triangle
+  std::vector<Eigen::Matrix3d> pair_Q;     // D_t V_s^-T: the pair's right-hand side is Q (V~ - V)'
+  struct SourceWeight {
+    int vertex, piece;
+    double weight;  // pairs of the piece whose source triangle has this vertex, / 3
+  };
+  std::vector<SourceWeight> source_weights;  // mean source centroid displacement per piece
   std::vector<int> energy_piece;           // piece of each energy triangle
 
   // Vertices.
@@ -153,14 +168,21 @@ struct DeformationTransfer::Impl {
 
   Eigen::Matrix3d L = Eigen::Matrix3d::Identity();  // source -> target displacement map
   SpMat K_fc;
-  Eigen::CholmodSupernodalLLT<SpMat> llt;
-  std::mutex solve_mutex;
+  Factor llt;
+  std::mutex solve_mutex;  // guards the CHOLMOD workspaces and the solve timings
+  cholmod_dense *X_ws = nullptr, *Y_ws = nullptr, *E_ws = nullptr;
 
+  ~Impl() {
+    cholmod_common& c = llt.cholmod();
+    if (X_ws) cholmod_free_dense(&X_ws, &c);
+    if (Y_ws) cholmod_free_dense(&Y_ws, &c);
+    if (E_ws) cholmod_free_dense(&E_ws, &c);
+  }
   void build(const Correspondence& correspondence, Diagnostics* diag);
-  void assemble_rhs(const Points& frame, Eigen::MatrixXd& B, Eigen::Index col,
+  void assemble_rhs(const Points& frame, RowPoints& X, RowPoints& acc, double* B, Eigen::Index ldb,
                     Eigen::MatrixX3d& piece_delta, Eigen::Vector3d& global_delta) const;
-  Points finish(const Points& frame, const Eigen::MatrixXd& X, Eigen::Index col,
-                const Eigen::MatrixX3d& piece_delta, const Eigen::Vector3d& global_delta) const;
+  Points finish(const RowPoints& frame, const double* X, Eigen::Index ldx, const Eigen::MatrixX3d& piece_delta,
+                const Eigen::Vector3d& global_delta, RowPoints& U) const;
 };
 
 void DeformationTransfer::Impl::build(const Correspondence& correspondence, Diagnostics* diag) {
@@ -186,7 +208,7 @@ void DeformationTransfer::Impl::build(const Correspondence& correspondence, Diag
     if (source_ok[s] < 0) {
       bool ok = triangle_quality(source_rest, source_F(s, 0), source_F(s, 1), source_F(s, 2)) >= q_min;
       if (ok) {
-        source_frame[s] = triangle_frame(source_rest, source_F(s, 0), source_F(s, 1), source_F(s, 2));
+        source_frame[s] = triangle_frame(source_rest_rows, source_F(s, 0), source_F(s, 1), source_F(s, 2));
         source_frame_inv[s] = source_frame[s].inverse();  // eq. 4: V^-1 precomputed once
         ok = source_frame_inv[s].allFinite();
       }
@@ -247,7 +269,7 @@ void DeformationTransfer::Impl::build(const Correspondence& correspondence, Diag
   energy_D.resize(static_cast<std::size_t>(ne));
   for (int e = 0; e < ne; ++e) {
     const int t = energy_tri[e];
-    const Eigen::Matrix3d W = triangle_frame(target_rest, target_F(t, 0), target_F(t, 1), target_F(t, 2)).inverse();
+    const Eigen::Matrix3d W = triangle_frame(RowPoints(target_rest(target_F.row(t), Eigen::all)), 0, 1, 2).inverse();
     const Eigen::RowVector3d w3 = W.row(2);
     const Eigen::Matrix3d P = Eigen::Matrix3d::Identity() - w3.transpose() * w3 / w3.squaredNorm();
     const Eigen::RowVector3d g1 = W.row(0) * P, g2 = W.row(1) * P;
@@ -255,6 +277,10 @@ void DeformationTransfer::Impl::build(const Correspondence& correspondence, Diag
     energy_D[e].row(1) = g1;
     energy_D[e].row(2) = g2;
   }
+  pair_Q.resize(pair_src.size());
+  for (int e = 0; e < ne; ++e)
+    for (int p = pair_start[e]; p < pair_start[e + 1]; ++p)
+      pair_Q[p] = energy_D[e] * source_frame_inv[pair_src[p]].transpose();
 
   // Pieces of the energy (triangles sharing a vertex) and mesh components.
   UnionFind uf_energy(nt), uf_mesh(nt);
@@ -288,6 +314,24 @@ void DeformationTransfer::Impl::build(const Correspondence& correspondence, Diag
   energy_piece.resize(static_cast<std::size_t>(ne));
   for (int e = 0; e < ne; ++e) energy_piece[e] = vertex_piece[target_F(energy_tri[e], 0)];
   stats.energy_components = pieces;
+  {
+    // Sum over a piece's pairs of the source centroid displacement, as
+    // weights on source vertices (one entry per (vertex, piece)).
+    std::vector<std::pair<long, double>> w;  // (vertex * pieces + piece, 1/3)
+    w.reserve(pair_src.size() * 3);
+    for (int e = 0; e < ne; ++e)
+      for (int p = pair_start[e]; p < pair_start[e + 1]; ++p)
+        for (int k = 0; k < 3; ++k)
+          w.emplace_back(long(source_F(pair_src[p], k)) * pieces + energy_piece[e], 1.0 / 3.0);
+    std::sort(w.begin(), w.end());
+    for (std::size_t i = 0; i < w.size();) {
+      std::size_t j = i;
+      double sum = 0;
+      for (; j < w.size() && w[j].first == w[i].first; ++j) sum += w[j].second;
+      source_weights.push_back({int(w[i].first / pieces), int(w[i].first % pieces), sum});
+      i = j;
+    }
+  }
 
   vertex_weight.assign(static_cast<std::size_t>(nt), 0.0);
   piece_weight.assign(static_cast<std::size_t>(pieces), 0.0);
@@ -436,78 +480,76 @@ void DeformationTransfer::Impl::build(const Correspondence& correspondence, Diag
   stats.factor_nonzeros = static_cast<long>(llt.cholmod().lnz);
 }
 
-void DeformationTransfer::Impl::assemble_rhs(const Points& frame, Eigen::MatrixXd& B, Eigen::Index col,
-                                             Eigen::MatrixX3d& piece_delta, Eigen::Vector3d& global_delta) const {
+void DeformationTransfer::Impl::assemble_rhs(const Points& frame, RowPoints& X, RowPoints& acc, double* B,
+                                             Eigen::Index ldb, Eigen::MatrixX3d& piece_delta,
+                                             Eigen::Vector3d& global_delta) const {
   const int ne = static_cast<int>(energy_tri.size());
-  piece_delta.setZero(pieces, 3);
-  global_delta.setZero();
+  X = frame;
+  acc.setZero(target_rest.rows(), 3);
   for (int e = 0; e < ne; ++e) {
-    // Sum of (S_p - I) over the pairs; S_p - I = (V~ - V) V^-1 (eq. 3-4)
-    // is exactly zero where the source frame equals the rest pose.
-    Eigen::Matrix3d sum = Eigen::Matrix3d::Zero();
-    Eigen::RowVector3d centroid_shift = Eigen::RowVector3d::Zero();
+    // Rows k_t D_t (S_t - I)' of the gradient of k_t |U_t' D_t - (S_t - I) P_t|^2,
+    // with S_p - I = (V~ - V) V^-1 (eq. 3-4): exactly zero where the source
+    // frame equals the rest pose.
+    Eigen::Matrix3d R = Eigen::Matrix3d::Zero();
     for (int p = pair_start[e]; p < pair_start[e + 1]; ++p) {
       const int s = pair_src[p];
-      const int a = source_F(s, 0), b = source_F(s, 1), c = source_F(s, 2);
-      sum.noalias() += (triangle_frame(frame, a, b, c) - source_frame[s]) * source_frame_inv[s];
-      centroid_shift += (frame.row(a) - source_rest.row(a)) + (frame.row(b) - source_rest.row(b)) +
-                        (frame.row(c) - source_rest.row(c));
+      R.noalias() += pair_Q[p] * (triangle_frame(X, source_F(s, 0), source_F(s, 1), source_F(s, 2)) - source_frame[s]).transpose();
     }
-    piece_delta.row(energy_piece[e]) += centroid_shift / 3.0;
-    // Gradient of k_t |U_t' D_t - (S_t - I) P_t|^2: rows k_t D_t (S_t - I)'.
-    const Eigen::Matrix3d R = energy_D[e] * sum.transpose();
     const int t = energy_tri[e];
-    for (int j = 0; j < 3; ++j) {
-      const int r = free_index[target_F(t, j)];
-      if (r < 0) continue;
-      B(r, col) += R(j, 0);
-      B(r, col + 1) += R(j, 1);
-      B(r, col + 2) += R(j, 2);
-    }
+    for (int j = 0; j < 3; ++j) acc.row(target_F(t, j)) += R.row(j);
   }
-  for (int p = 0; p < pieces; ++p) global_delta += piece_delta.row(p).transpose();
-  global_delta /= static_cast<double>(stats.pairs_used);
+  const Eigen::Index nt = target_rest.rows();
+  for (Eigen::Index v = 0; v < nt; ++v)
+    if (const int r = free_index[v]; r >= 0) B[r] = acc(v, 0), B[r + ldb] = acc(v, 1), B[r + 2 * ldb] = acc(v, 2);
+
+  piece_delta.setZero(pieces, 3);
+  for (const SourceWeight& w : source_weights)
+    piece_delta.row(w.piece) += w.weight * (X.row(w.vertex) - source_rest_rows.row(w.vertex));
+  global_delta = piece_delta.colwise().sum().transpose() / static_cast<double>(stats.pairs_used);
   for (int p = 0; p < pieces; ++p) piece_delta.row(p) /= piece_weight[p];
 
-  if (K_fc.cols() > 0 && B.rows() > 0) {
+  if (K_fc.cols() > 0 && stats.unknowns > 0) {
     Eigen::MatrixX3d Uc = Eigen::MatrixX3d::Zero(K_fc.cols(), 3);
     bool any = false;
     for (Eigen::Index i = 0; i < K_fc.cols(); ++i)
       if (fixed_pin_source[i] >= 0) {
         const int sv = fixed_pin_source[i];
-        Uc.row(i) = (L * (frame.row(sv) - source_rest.row(sv)).transpose()).transpose();
+        Uc.row(i) = (L * (X.row(sv) - source_rest_rows.row(sv)).transpose()).transpose();
         any = any || !Uc.row(i).isZero(0);
       }
-    if (any) B.middleCols(col, 3).noalias() -= K_fc * Uc;
+    if (any) {
+      Eigen::Map<Eigen::MatrixX3d, 0, Eigen::OuterStride<>> Bm(B, stats.unknowns, 3, Eigen::OuterStride<>(ldb));
+      Bm.noalias() -= K_fc * Uc;
+    }
   }
 }
 
-Points DeformationTransfer::Impl::finish(const Points& frame, const Eigen::MatrixXd& X, Eigen::Index col,
-                                         const Eigen::MatrixX3d& piece_delta,
-                                         const Eigen::Vector3d& global_delta) const {
+Points DeformationTransfer::Impl::finish(const RowPoints& frame, const double* X, Eigen::Index ldx,
+                                         const Eigen::MatrixX3d& piece_delta, const Eigen::Vector3d& global_delta,
+                                         RowPoints& U) const {
   const int nt = static_cast<int>(target_rest.rows());
-  Eigen::MatrixX3d U = Eigen::MatrixX3d::Zero(nt, 3);
+  U.setZero(nt, 3);
   for (int v = 0; v < nt; ++v) {
     if (free_index[v] >= 0) {
       const Eigen::Index r = free_index[v];
-      U(v, 0) = X(r, col), U(v, 1) = X(r, col + 1), U(v, 2) = X(r, col + 2);
+      U(v, 0) = X[r], U(v, 1) = X[r + ldx], U(v, 2) = X[r + 2 * ldx];
     } else if (fixed_index[v] >= 0 && fixed_pin_source[fixed_index[v]] >= 0) {
       const int sv = fixed_pin_source[fixed_index[v]];
-      U.row(v) = (L * (frame.row(sv) - source_rest.row(sv)).transpose()).transpose();
+      U.row(v) = (L * (frame.row(sv) - source_rest_rows.row(sv)).transpose()).transpose();
     }
   }
   // Anchoring: each unpinned piece is translated so that the pair-weighted
   // mean of its triangle centroids moves by the mapped mean displacement of
   // the corresponding source triangles.
-  Eigen::MatrixX3d achieved = Eigen::MatrixX3d::Zero(pieces, 3);
+  RowPoints achieved = RowPoints::Zero(pieces, 3);
   for (int v = 0; v < nt; ++v)
     if (vertex_piece[v] >= 0) achieved.row(vertex_piece[v]) += vertex_weight[v] * U.row(v);
-  Eigen::MatrixX3d shift(pieces, 3);
+  RowPoints shift(pieces, 3);
   for (int p = 0; p < pieces; ++p)
     shift.row(p) = piece_pinned[p] ? Eigen::RowVector3d::Zero()
                                    : Eigen::RowVector3d((L * piece_delta.row(p).transpose()).transpose() -
                                                         achieved.row(p) / piece_weight[p]);
-  Eigen::MatrixX3d comp_mean = Eigen::MatrixX3d::Zero(comps, 3);
+  RowPoints comp_mean = RowPoints::Zero(comps, 3);
   for (int v = 0; v < nt; ++v)
     if (vertex_piece[v] >= 0) {
       U.row(v) += shift.row(vertex_piece[v]);
@@ -520,8 +562,11 @@ Points DeformationTransfer::Impl::finish(const Points& frame, const Eigen::Matri
     comp_mean.row(c) = comp_weight[c] > 0 ? Eigen::RowVector3d(comp_mean.row(c) / comp_weight[c]) : global_shift;
   for (int v = 0; v < nt; ++v)
     if (vertex_piece[v] < 0) U.row(v) = vertex_comp[v] >= 0 ? Eigen::RowVector3d(comp_mean.row(vertex_comp[v])) : global_shift;
-  for (const auto& [tv, sv] : loose_pins) U.row(tv) = (L * (frame.row(sv) - source_rest.row(sv)).transpose()).transpose();
-  return target_rest + U;
+  for (const auto& [tv, sv] : loose_pins)
+    U.row(tv) = (L * (frame.row(sv) - source_rest_rows.row(sv)).transpose()).transpose();
+  Points out(nt, 3);
+  out.noalias() = target_rest + U;
+  return out;
 }
 
 DeformationTransfer::DeformationTransfer(const TriMesh& source_rest, const TriMesh& target_rest,
@@ -539,6 +584,7 @@ DeformationTransfer::DeformationTransfer(const TriMesh& source_rest, const TriMe
     throw UsageError("DeformationTransfer: displacement_map is not finite");
   impl_->options = options;
   impl_->source_rest = source_rest.V;
+  impl_->source_rest_rows = source_rest.V;
   impl_->source_F = source_rest.F;
   impl_->target_rest = target_rest.V;
   impl_->target_F = target_rest.F;
@@ -570,28 +616,68 @@ std::vector<Points> DeformationTransfer::solve(const std::vector<Points>& source
   const int threads = m.options.threads > 0 ? m.options.threads
                                             : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   const Eigen::Index nf = m.stats.unknowns;
+  // B, CHOLMOD's solution and the copy Eigen makes of it each take this much per frame.
+  const std::size_t frame_bytes = std::max<std::size_t>(1, std::size_t(nf) * 3 * sizeof(double));
+  const int block = static_cast<int>(std::clamp<std::size_t>(m.options.max_block_bytes / frame_bytes, 1,
+                                                              std::size_t(m.options.block_frames)));
   std::vector<Points> out(source_frames.size());
-  for (int first = 0; first < total; first += m.options.block_frames) {
+  Impl& w = *impl_;
+  cholmod_common& cm = w.llt.cholmod();
+  const int workers = std::min(threads, block);
+  std::vector<RowPoints> scratch_X(static_cast<std::size_t>(workers)), scratch_acc(static_cast<std::size_t>(workers));
+  std::vector<RowPoints> frames_rows(static_cast<std::size_t>(block));
+  Eigen::MatrixXd B;
+  for (int first = 0; first < total; first += block) {
     Diagnostics::check_interrupt();
-    const int count = std::min(m.options.block_frames, total - first);
-    Eigen::MatrixXd B = Eigen::MatrixXd::Zero(nf, 3 * count);
+    const int count = std::min(block, total - first);
+    auto t0 = Clock::now();
+    B.resize(std::max<Eigen::Index>(nf, 1), 3 * count);
     std::vector<Eigen::MatrixX3d> piece_delta(static_cast<std::size_t>(count));
     std::vector<Eigen::Vector3d> global_delta(static_cast<std::size_t>(count));
-    parallel_for(count, threads, [&](int j) {
-      m.assemble_rhs(source_frames[first + j], B, 3 * j, piece_delta[j], global_delta[j]);
+    // Frames are spread over the workers in contiguous runs; each worker
+    // reuses its own scratch buffers.
+    parallel_for(workers, workers, [&](int k) {
+      for (int j = k * count / workers; j < (k + 1) * count / workers; ++j) {
+        m.assemble_rhs(source_frames[first + j], scratch_X[k], scratch_acc[k], B.data() + 3 * j * B.rows(), B.rows(),
+                       piece_delta[j], global_delta[j]);
+        frames_rows[j].swap(scratch_X[k]);
+      }
     });
-    Eigen::MatrixXd X;
+    auto t1 = Clock::now();
+    w.stats.rhs_seconds += std::chrono::duration<double>(t1 - t0).count();
+    const double* X = nullptr;
+    Eigen::Index ldx = 0;
     if (nf > 0) {
-      X = impl_->llt.solve(B);  // K factored once; all frames of the block in one back-substitution
-      if (impl_->llt.info() != Eigen::Success || !X.allFinite())
+      // K was factored once; all frames of the block in one back-substitution.
+      cholmod_dense b{};
+      b.nrow = static_cast<size_t>(nf);
+      b.ncol = static_cast<size_t>(3 * count);
+      b.nzmax = b.nrow * b.ncol;
+      b.d = b.nrow;
+      b.x = B.data();
+      b.xtype = CHOLMOD_REAL;
+      b.dtype = CHOLMOD_DOUBLE;
+      const int ok = cholmod_solve2(CHOLMOD_A, w.llt.factor(), &b, nullptr, &w.X_ws, nullptr, &w.Y_ws, &w.E_ws, &cm);
+      if (!ok || cm.status < CHOLMOD_OK || !w.X_ws)
         throw SolverError("DeformationTransfer::solve: CHOLMOD back-substitution failed for frames " +
-                          std::to_string(first) + ".." + std::to_string(first + count - 1) +
-                          " (out of memory or ill-conditioned target); lower block_frames or raise "
-                          "degenerate_quality");
+                          std::to_string(first) + ".." + std::to_string(first + count - 1) + " (CHOLMOD status " +
+                          std::to_string(cm.status) + "); lower block_frames or max_block_bytes if memory is short");
+      X = static_cast<const double*>(w.X_ws->x);
+      ldx = static_cast<Eigen::Index>(w.X_ws->d);
     }
-    parallel_for(count, threads, [&](int j) {
-      out[first + j] = m.finish(source_frames[first + j], X, 3 * j, piece_delta[j], global_delta[j]);
+    auto t2 = Clock::now();
+    w.stats.backsub_seconds += std::chrono::duration<double>(t2 - t1).count();
+    parallel_for(workers, workers, [&](int k) {
+      for (int j = k * count / workers; j < (k + 1) * count / workers; ++j)
+        out[first + j] =
+            m.finish(frames_rows[j], X ? X + 3 * j * ldx : nullptr, ldx, piece_delta[j], global_delta[j], scratch_acc[k]);
     });
+    for (int j = 0; j < count; ++j)
+      if (!out[first + j].allFinite())
+        throw SolverError("DeformationTransfer::solve: frame " + std::to_string(first + j) +
+                          " gave non-finite positions (ill-conditioned target); raise degenerate_quality");
+    w.stats.finish_seconds += seconds_since(t2);
+    w.stats.frames_solved += count;
     if (diag) diag->progress("transfer", first + count, total);
   }
   return out;
