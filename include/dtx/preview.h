@@ -22,9 +22,12 @@ struct SheetOptions {
   int cell_width = 320;   //!< pixels per mesh panel
   int cell_height = 240;
   int columns = 0;        //!< cells per row; 0 = about square
-  //! View direction (from the camera towards the scene), y up. The default
-  //! looks at the +x side of a y-up model, a little from above and in front.
-  double azimuth_deg = 70.0;
+  //! View direction, y up: azimuth about y from +z towards +x, elevation
+  //! above the horizon. auto_view (default) looks along the horizontal axis
+  //! in which the first panel's meshes (all frames) are thinnest, turned by
+  //! azimuth_deg, so the silhouette and the motion read best.
+  bool auto_view = true;
+  double azimuth_deg = 20.0;
   double elevation_deg = 15.0;
 };
 

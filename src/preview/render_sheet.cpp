@@ -58,8 +58,17 @@ struct Camera {
   double scale = 1;   // pixels per world unit
 };
 
-Camera fit_camera(const std::vector<const TriMesh*>& meshes, const SheetOptions& o) {
-  const double az = o.azimuth_deg * M_PI / 180, el = o.elevation_deg * M_PI / 180;
+// Azimuth (degrees) of the horizontal axis along which the meshes are thinnest.
+double thin_axis_azimuth(const std::vector<const TriMesh*>& meshes) {
+  Eigen::RowVector3d lo = Eigen::RowVector3d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
+  for (const TriMesh* m : meshes)
+    if (m->V.rows()) lo = lo.cwiseMin(m->V.colwise().minCoeff()), hi = hi.cwiseMax(m->V.colwise().maxCoeff());
+  if (!lo.allFinite()) return 0;
+  return (hi.x() - lo.x()) < (hi.z() - lo.z()) ? 90.0 : 0.0;  // look along x (from +x) or along z
+}
+
+Camera fit_camera(const std::vector<const TriMesh*>& meshes, const SheetOptions& o, double base_azimuth) {
+  const double az = (base_azimuth + o.azimuth_deg) * M_PI / 180, el = o.elevation_deg * M_PI / 180;
   const Eigen::Vector3d towards_viewer(std::sin(az) * std::cos(el), std::sin(el), std::cos(az) * std::cos(el));
   const Eigen::Vector3d right = Eigen::Vector3d::UnitY().cross(towards_viewer).normalized();
   const Eigen::Vector3d up = towards_viewer.cross(right);
@@ -131,11 +140,13 @@ Image render_sheet(const std::vector<SheetCell>& cells, const SheetOptions& o) {
   for (const SheetCell& c : cells) panels = std::max(panels, c.meshes.size());
   panels = std::max<std::size_t>(panels, 1);
   std::vector<Camera> cams;
+  double base_azimuth = 0;
   for (std::size_t k = 0; k < panels; ++k) {
     std::vector<const TriMesh*> all;
     for (const SheetCell& c : cells)
       if (k < c.meshes.size()) all.push_back(c.meshes[k]);
-    cams.push_back(fit_camera(all, o));
+    if (k == 0 && o.auto_view) base_azimuth = thin_axis_azimuth(all);
+    cams.push_back(fit_camera(all, o, base_azimuth));
   }
   const int n = static_cast<int>(std::max<std::size_t>(cells.size(), 1));
   const int cols = o.columns > 0 ? o.columns
