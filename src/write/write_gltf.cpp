@@ -154,6 +154,28 @@ tinygltf::Model model_from_static(const Asset& a) {
 
 bool starts_with(const std::string& s, const char* p) { return s.rfind(p, 0) == 0; }
 
+// Normalized int8 holds deltas in [-1, 1], but a direction turning by more
+// than 60 degrees has larger components. Renderers normalize morphed normals
+// and tangents, so each row may instead move the base b to lambda * (b + d):
+// the same direction at full weight. lambda = 1 where that fits, else the
+// largest lambda in (0, 1) that brings every component into range.
+Eigen::MatrixX3d fit_unit_range(const Eigen::MatrixXd& base, const Eigen::MatrixX3d& delta) {
+  Eigen::MatrixX3d out = delta;
+  for (Index v = 0; v < delta.rows(); ++v) {
+    if (delta.row(v).cwiseAbs().maxCoeff() <= 1.0) continue;
+    const Eigen::Vector3d b = base.row(v).head<3>().transpose();
+    const Eigen::Vector3d t = b + delta.row(v).transpose();
+    double lambda = 1.0;
+    for (int c = 0; c < 3; ++c) {
+      if (t(c) > 0) lambda = std::min(lambda, (1.0 + b(c)) / t(c));
+      else if (t(c) < 0) lambda = std::min(lambda, (1.0 - b(c)) / -t(c));
+    }
+    lambda = std::max(lambda * (1.0 - 1e-9), 0.05);  // below 0.05 the direction is too coarse; clamp instead
+    out.row(v) = (lambda * t - b).transpose().cwiseMax(-1.0).cwiseMin(1.0);
+  }
+  return out;
+}
+
 const char* interpolation_name(Interpolation i) {
   switch (i) {
     case Interpolation::Step: return "STEP";
@@ -804,8 +826,12 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
           if (!d->rows()) continue;
           DeltaFormat f;
           f.allow_sparse = opt.sparse;
-          f.component_type = quantize && d->cwiseAbs().maxCoeff() <= 1.0 ? TINYGLTF_COMPONENT_TYPE_BYTE
-                                                                          : TINYGLTF_COMPONENT_TYPE_FLOAT;
+          f.component_type = TINYGLTF_COMPONENT_TYPE_FLOAT;
+          if (quantize) {
+            f.component_type = TINYGLTF_COMPONENT_TYPE_BYTE;
+            const Eigen::MatrixXd& base = d == &nd ? placed[inst_index].normal : placed[inst_index].tangent;
+            *d = fit_unit_range(base, *d);
+          }
           add(name, *d, f);
         }
         p.targets.push_back(target);

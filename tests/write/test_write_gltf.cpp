@@ -168,6 +168,7 @@ TEST_CASE("AnimatedMorphCube: targets mode keeps targets, names and the weights 
     }
     REQUIRE(back.animations.size() == 1);
     CHECK(back.animations[0].name == l.asset.animations[0].name);
+    CHECK(back.extensions_used.empty());
     REQUIRE(back.animations[0].channels.size() == 1);
     const Channel& c0 = l.asset.animations[0].channels[0];
     const Channel& c1 = back.animations[0].channels[0];
@@ -176,6 +177,34 @@ TEST_CASE("AnimatedMorphCube: targets mode keeps targets, names and the weights 
     CHECK(c1.input.size() == c0.input.size());
     CHECK((c1.output - c0.output).cwiseAbs().maxCoeff() < 1e-6);
   }
+}
+
+TEST_CASE("AnimatedMorphCube: quantized targets play back within the int16 step", "[write][gltf]") {
+  const Loaded l = load(gltf_asset("AnimatedMorphCube/AnimatedMorphCube.gltf"));
+  const OutputContent content = own_targets(l);
+  WriteOptions opt;
+  opt.mode = WriteOptions::Mode::Targets;
+  opt.quantize = true;
+  const std::string file = test::out_dir() + "/morph_cube_quantized.gltf";
+  Diagnostics d;
+  const WriteStats stats = write_gltf(file, l.asset, l.scene, content, opt, d);
+  test::require_valid(file);
+  double step = 0;
+  for (const OutputTarget& t : content.targets) step = std::max(step, (t.shape - l.scene.mesh.V).cwiseAbs().maxCoeff());
+  step /= 32767.0;
+  Diagnostics sd;
+  const std::vector<Clip> src = sample_animations(l.asset, l.scene, {0}, {}, sd);
+  const std::vector<std::size_t> picks = {0, 30, 90};
+  std::vector<double> times;
+  for (std::size_t p : picks) times.push_back(src[0].times[p]);
+  const nlohmann::json check = test::morph_check(file, 0, times);
+  for (std::size_t i = 0; i < picks.size(); ++i)
+    CHECK(worst_distance(check, i, l.scene, stats, src[0].frames[picks[i]]) <=
+          1e-5 * bbox_diagonal(l.scene.mesh.V) + 3 * step);
+  Diagnostics rd;
+  const Asset back = read_asset(file, rd);
+  CHECK(std::find(back.extensions_used.begin(), back.extensions_used.end(), "KHR_mesh_quantization") !=
+        back.extensions_used.end());
 }
 
 TEST_CASE("SparseMorphCube: targets mode round-trips the sparse-stored target", "[write][gltf]") {
@@ -296,6 +325,18 @@ TEST_CASE("CesiumMan: keep_target_rig, quantize, max_error and gltf+bin outputs 
     Diagnostics rd;
     CHECK(read_asset(file, rd).skins.size() == 1);
   }
+  SECTION("keep_target_rig + quantize: the scale goes into the inverse bind matrices") {
+    WriteOptions opt;
+    opt.keep_target_rig = true;
+    opt.quantize = true;
+    const std::string file = test::out_dir() + "/cesium_rig_quantized.glb";
+    Diagnostics d;
+    const WriteStats stats = write_gltf(file, l.asset, l.scene, content, opt, d);
+    test::require_valid(file);
+    double step = 0;
+    for (const Points& f : content.clips[0].frames) step = std::max(step, (f - l.scene.mesh.V).cwiseAbs().maxCoeff());
+    check_frames_with_three(file, l, content, stats, 1e-5 * diag + 2 * step / 32767.0);
+  }
   SECTION("quantize") {
     WriteOptions opt;
     opt.quantize = true;
@@ -400,6 +441,27 @@ TEST_CASE("OBJ target: frames on the camel, normals follow a rigid motion", "[wr
     worst = std::max(worst, (n1.normalized() - R * n0.normalized()).norm());
   }
   CHECK(worst < 1e-4);
+
+  // quantized: int8 normal deltas keep directions within about a degree
+  WriteOptions q;
+  q.quantize = true;
+  const std::string qfile = test::out_dir() + "/camel_frames_quantized.gltf";
+  const WriteStats qs = write_gltf(qfile, l.asset, l.scene, content, q, wd);
+  test::require_valid(qfile);
+  CHECK(qs.bytes < stats.bytes);
+  const Asset qback = read_asset(qfile, rd);
+  const Primitive& qp = qback.meshes[0].primitives[0];
+  REQUIRE(qp.targets.size() == 5);
+  worst = 0;
+  for (Eigen::Index v = 0; v < V.rows(); ++v) {
+    const Eigen::Vector3d n0 = qp.normal.row(v).transpose();
+    const Eigen::Vector3d n1 = n0 + qp.targets[2].normal.row(v).transpose();
+    worst = std::max(worst, (n1.normalized() - R * n0.normalized()).norm());
+  }
+  CHECK(worst < 0.03);
+  double step = 0;
+  for (const Points& f : content.clips[0].frames) step = std::max(step, (f - V).cwiseAbs().maxCoeff());
+  check_frames_with_three(qfile, l, content, qs, 1e-5 * d + 2 * step / 32767.0);
 }
 
 TEST_CASE("write_gltf is atomic and checks its content", "[write]") {
