@@ -137,3 +137,31 @@ TEST_CASE("samples: retarget with markers and preview sheet") {
   CHECK(bad.code == 2);
   CHECK_THAT(bad.err, Contains("999"));
 }
+
+TEST_CASE("progress goes to stderr as plain lines when it is not a terminal") {
+  const fs::path dir = dtx::test::fresh_dir("cli-progress");
+  const auto r = run(dtx_exe() + " retarget " + quote(kSamples + "source.gltf") + " " + quote(kSamples + "source.gltf") +
+                     " -o " + quote((dir / "self.glb").string()));
+  REQUIRE(r.code == 0);
+  CHECK_THAT(r.err, Contains("dtx: transfer"));
+  CHECK(r.err.find('\r') == std::string::npos);
+  CHECK(r.out.empty());
+}
+
+TEST_CASE("SIGINT during retarget: exit 130, nothing at the output path, no temporaries") {
+  const fs::path dir = dtx::test::fresh_dir("cli-sigint");
+  std::string frames;
+  for (int i = 1; i <= 10; ++i) {
+    char name[64];
+    std::snprintf(name, sizeof name, "/sumner/horse-poses/horse-%02d.obj", i);
+    frames += " " + quote(kData + name);
+  }
+  const std::string out = (dir / "camel.glb").string();
+  const auto r = run("( " + dtx_exe() + " -q retarget " + quote(kData + "/sumner/horse-reference.obj") + " " +
+                     quote(kData + "/sumner/camel-reference.obj") + " --source-frames" + frames + " --markers " +
+                     quote(kData + "/sumner/horse-camel.cons") + " -o " + quote(out) +
+                     " & pid=$!; sleep 0.4; kill -INT $pid; wait $pid; echo rc=$? )");
+  CHECK_THAT(r.out, Contains("rc=130"));
+  CHECK_THAT(r.err, Contains("interrupted"));
+  CHECK(fs::is_empty(dir));
+}
