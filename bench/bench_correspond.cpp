@@ -1,6 +1,7 @@
 // Correspondence phase times on the paper's horse -> camel case (107 markers).
 // Prints figures; not a test. Usage: bench_correspond [repeats] [threshold]
 #include <chrono>
+#include <ctime>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
@@ -29,10 +30,12 @@ int main(int argc, char** argv) {
   if (argc > 2) options.threshold = std::atof(argv[2]);
   dtx::CorrespondResult r;
   for (int i = 0; i < repeats; ++i) {
+    const std::clock_t c0 = std::clock();
     r = dtx::correspond(source.mesh, target.mesh, markers, options, &diag);
+    const double cpu = double(std::clock() - c0) / CLOCKS_PER_SEC;
     const auto& p = r.report;
-    std::printf("run %d: total %.3f s  (pre-align %.4f, setup %.3f, distance eval %.3f, compatible %.3f)\n", i + 1,
-                p.total_seconds, p.prealign_seconds, p.setup_seconds, p.distance_seconds, p.compatible_seconds);
+    std::printf("run %d: total %.3f s wall, %.3f s CPU (all threads)  (pre-align %.4f, setup %.3f, distance eval %.3f, compatible %.3f)\n", i + 1,
+                p.total_seconds, cpu, p.prealign_seconds, p.setup_seconds, p.distance_seconds, p.compatible_seconds);
     for (std::size_t s = 0; s < p.steps.size(); ++s)
       std::printf("  step %zu  w_C %8.2f  closest %.3f s  solve %.3f s  constrained %d\n", s, p.steps[s].w_closest,
                   p.steps[s].closest_seconds, p.steps[s].solve_seconds, p.steps[s].constrained_vertices);
