@@ -207,6 +207,48 @@ TEST_CASE("AnimatedMorphCube: quantized targets play back within the int16 step"
         back.extensions_used.end());
 }
 
+TEST_CASE("Targets mode copies a CUBICSPLINE weights animation", "[write][gltf]") {
+  Loaded l = load(gltf_asset("AnimatedMorphCube/AnimatedMorphCube.gltf"));
+  // the cube's LINEAR weights as a cubic spline with non-zero tangents
+  Channel& ch = l.asset.animations[0].channels[0];
+  REQUIRE(ch.path == AnimPath::Weights);
+  const Eigen::MatrixXd values = ch.output;
+  const Eigen::Index keys = values.rows();
+  Eigen::MatrixXd cubic(3 * keys, values.cols());
+  for (Eigen::Index k = 0; k < keys; ++k) {
+    const Eigen::Index k1 = std::min(k + 1, keys - 1), k0 = std::max<Eigen::Index>(k - 1, 0);
+    const Eigen::RowVectorXd slope = (values.row(k1) - values.row(k0)) / std::max(1e-9, ch.input[k1] - ch.input[k0]);
+    cubic.row(3 * k) = 0.5 * slope;
+    cubic.row(3 * k + 1) = values.row(k);
+    cubic.row(3 * k + 2) = 1.5 * slope;
+  }
+  ch.interpolation = Interpolation::CubicSpline;
+  ch.output = cubic;
+  const OutputContent content = own_targets(l);
+  WriteOptions opt;
+  opt.mode = WriteOptions::Mode::Targets;
+  const std::string file = test::out_dir() + "/morph_cube_cubic.glb";
+  Diagnostics d;
+  const WriteStats stats = write_gltf(file, l.asset, l.scene, content, opt, d);
+  test::require_valid(file);
+  Diagnostics rd;
+  const Asset back = read_asset(file, rd);
+  REQUIRE(back.animations.size() == 1);
+  CHECK(back.animations[0].channels[0].interpolation == Interpolation::CubicSpline);
+  CHECK((back.animations[0].channels[0].output - cubic).cwiseAbs().maxCoeff() < 1e-6);
+  // between keys three.js and dtx's sampler agree on the cubic Hermite curve
+  SampleOptions so;
+  so.fps = 7;
+  Diagnostics sd;
+  const std::vector<Clip> src = sample_animations(l.asset, l.scene, {0}, so, sd);
+  std::vector<double> times;
+  std::vector<std::size_t> picks;
+  for (std::size_t i = 1; i < src[0].times.size(); i += 5) picks.push_back(i), times.push_back(src[0].times[i]);
+  const nlohmann::json check = test::morph_check(file, 0, times);
+  for (std::size_t i = 0; i < picks.size(); ++i)
+    CHECK(worst_distance(check, i, l.scene, stats, src[0].frames[picks[i]]) <= 1e-5 * bbox_diagonal(l.scene.mesh.V));
+}
+
 TEST_CASE("SparseMorphCube: targets mode round-trips the sparse-stored target", "[write][gltf]") {
   const Loaded l = load(gltf_asset("SparseMorphCube/singleBlendshapeCube_sparse.glb"));
   OutputContent content = own_targets(l);
