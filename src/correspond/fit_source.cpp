@@ -40,6 +40,9 @@ Points fit_source(const TriMesh& source, const TriMesh& target, const std::vecto
   if (n == 0 || m == 0) throw CorrespondenceError("fit_source: the source mesh has no triangles");
   if (target.F.rows() == 0) throw CorrespondenceError("fit_source: the target mesh has no triangles");
 
+  if (!source.V.allFinite()) throw InputError("fit_source: the source mesh has non-finite vertex positions");
+  if (!target.V.allFinite()) throw InputError("fit_source: the target mesh has non-finite vertex positions");
+
   // --- markers: validate, then similarity pre-alignment (Umeyama) ---------
   std::vector<int> fixed_target(n, -1);
   for (std::size_t i = 0; i < markers.size(); ++i) {

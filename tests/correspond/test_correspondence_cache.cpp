@@ -178,3 +178,36 @@ TEST_CASE("load_or_compute: concurrent workers sharing a cache folder all get va
   CHECK(files == 1);  // no temporaries left behind
   fs::remove_all(dir);
 }
+
+TEST_CASE("the correspondence header and a markers file validate against their JSON schemas", "[correspond][cache]") {
+  // Uses Python's jsonschema (draft 2020-12) when installed; the schemas are data, not code.
+  if (std::system("python3 -c 'import jsonschema' >/dev/null 2>&1") != 0) {
+    WARN("python3 jsonschema not installed: schema validation skipped");
+    return;
+  }
+  const Case c;
+  const fs::path dir = temp_dir("schema");
+  const std::string path = (dir / "a.dtxcorr").string();
+  write_correspondence(path, correspond(c.src, c.tgt, c.markers, c.options), c.key());
+  const std::string bytes = read_file(path);
+  const std::size_t a = bytes.find('\n'), b = bytes.find('\n', a + 1);
+  write_bytes(dir / "header.json", bytes.substr(a + 1, b - a - 1));
+  write_bytes(dir / "markers.json", R"({"format": "dtx-markers", "version": 1,
+      "markers": [{"name": "n", "source": 1, "target": [0, 1, 2]}, {"source": [1, 2, 3], "target": 4}]})");
+  write_bytes(dir / "bad_markers.json", R"({"markers": [{"source": 1, "tagret": 2}]})");
+  const std::string script = (dir / "check.py").string();
+  write_bytes(script, R"(import json, sys, jsonschema
+V = jsonschema.Draft202012Validator
+def check(schema, doc):
+    s = json.load(open(schema)); V.check_schema(s)
+    return V(s).is_valid(json.load(open(doc)))
+src, d = sys.argv[1], sys.argv[2]
+ok = check(src + "/schemas/correspondence.schema.json", d + "/header.json")
+ok = ok and check(src + "/schemas/markers.schema.json", d + "/markers.json")
+ok = ok and not check(src + "/schemas/markers.schema.json", d + "/bad_markers.json")
+sys.exit(0 if ok else 1)
+)");
+  const std::string cmd = "python3 '" + script + "' '" + DTX_SOURCE_DIR + "' '" + dir.string() + "'";
+  CHECK(std::system(cmd.c_str()) == 0);
+  fs::remove_all(dir);
+}
