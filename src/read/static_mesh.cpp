@@ -136,31 +136,26 @@ class ListImporter final : public OpenMesh::IO::BaseImporter {
 // read at a time, with both streams captured instead of printed.
 std::mutex g_openmesh_mutex;
 
+// Swaps the streams' buffers rather than connecting targets: OpenMesh's
+// multiplexer leaks every target it disconnects.
 class CaptureOpenMeshLog {
  public:
-  CaptureOpenMeshLog() {
-    err_had_cerr_ = ::omerr().disconnect(std::cerr);
-    log_had_cerr_ = ::omlog().disconnect(std::cerr);
-    log_had_cout_ = ::omlog().disconnect(std::cout);
-    out_had_cout_ = ::omout().disconnect(std::cout);
-    ::omerr().connect(err_);
-  }
+  CaptureOpenMeshLog()
+      : err_old_(::omerr().rdbuf(err_.rdbuf())),
+        log_old_(::omlog().rdbuf(discard_.rdbuf())),
+        out_old_(::omout().rdbuf(discard_.rdbuf())) {}
   ~CaptureOpenMeshLog() {
-    ::omerr().flush();
-    ::omerr().disconnect(err_);
-    if (err_had_cerr_) ::omerr().connect(std::cerr);
-    if (log_had_cerr_) ::omlog().connect(std::cerr);
-    if (log_had_cout_) ::omlog().connect(std::cout);
-    if (out_had_cout_) ::omout().connect(std::cout);
+    ::omerr().rdbuf(err_old_);
+    ::omlog().rdbuf(log_old_);
+    ::omout().rdbuf(out_old_);
   }
-  std::string errors() {
-    ::omerr().flush();
-    return err_.str();
-  }
+  std::string errors() const { return err_.str(); }
 
  private:
-  std::ostringstream err_;
-  bool err_had_cerr_ = false, log_had_cerr_ = false, log_had_cout_ = false, out_had_cout_ = false;
+  std::ostringstream err_, discard_;
+  std::streambuf* err_old_;
+  std::streambuf* log_old_;
+  std::streambuf* out_old_;
 };
 
 // OpenMesh's OFF parser skips a vertex line they cannot parse (shifting
@@ -215,10 +210,18 @@ void check_off_vertices(const std::string& path) {
 TriMesh parse_obj(const std::string& path, Diagnostics& diag, const ReadOptions& options) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(path + ": cannot open file");
-  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   std::vector<double> points;
   std::vector<int> tris;
   std::vector<long> poly;
+  in.seekg(0, std::ios::end);
+  const std::streamoff size = in.tellg();
+  in.seekg(0, std::ios::beg);
+  if (size < 0) throw InputError(path + ": cannot determine the file size");
+  std::string text(std::size_t(size), '\0');
+  if (!in.read(text.data(), size)) throw InputError(path + ": read error");
+  points.reserve(std::size_t(size) / 16);
+  tris.reserve(std::size_t(size) / 16);
+
   long line_no = 0, short_faces = 0;
   const char* p = text.data();
   const char* const end = p + text.size();

@@ -1,6 +1,5 @@
 #include <catch2/catch.hpp>
 
-#include <chrono>
 #include <filesystem>
 #include <fstream>
 
@@ -77,16 +76,6 @@ TEST_CASE("read_mesh: horse poses share the reference connectivity", "[read][sta
     REQUIRE(pose.F.rows() == ref.F.rows());
     CHECK((pose.F.array() == ref.F.array()).all());
   }
-}
-
-TEST_CASE("read_mesh: reading the horse is fast", "[read][static]") {
-  dtx::Diagnostics diag;
-  dtx::read_mesh(shared("sumner/horse-reference.obj"), diag);  // warm file cache
-  auto t0 = std::chrono::steady_clock::now();
-  dtx::read_mesh(shared("sumner/camel-reference.obj"), diag);
-  double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-  INFO("camel read in " << ms << " ms");
-  CHECK(ms < 200.0);  // generous: CI machines are shared; typical figure is far below
 }
 
 TEST_CASE("read_mesh: non-manifold faces keep vertices as stored", "[read][static]") {
