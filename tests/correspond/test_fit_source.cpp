@@ -76,3 +76,27 @@ TEST_CASE("fit_source refuses unusable markers", "[correspond][fit]") {
   CHECK_THROWS_AS(fit_source(m, m, {{0, 0}, {1, 1}, {2, 2}, {1, 3}}, {}), CorrespondenceError);
   CHECK_THROWS_AS(fit_source(m, m, {{0, 0}, {1, 1}, {2, 1000}}, {}), CorrespondenceError);
 }
+
+TEST_CASE("fit_source: the result does not depend on the thread count", "[correspond][fit]") {
+  const TriMesh src = test::icosphere(3);
+  TriMesh tgt = test::icosphere(2);
+  tgt.V.col(1) *= 0.6;
+  std::vector<Marker> markers;
+  for (int v = 0; v < 12; ++v) markers.push_back({v, v});
+  CorrespondOptions one, two;
+  one.threads = 1;
+  two.threads = 2;
+  CorrespondReport r1, r2;
+  const Points a = fit_source(src, tgt, markers, one, &r1), b = fit_source(src, tgt, markers, two, &r2);
+  CHECK(a == b);
+  CHECK(r1.flipped_triangles == r2.flipped_triangles);
+  CHECK(r1.mean_distance == r2.mean_distance);
+}
+
+TEST_CASE("fit_source refuses non-finite input", "[correspond][fit]") {
+  TriMesh m = test::icosphere(1);
+  TriMesh bad = m;
+  bad.V(4, 2) = std::numeric_limits<double>::quiet_NaN();
+  CHECK_THROWS_AS(fit_source(bad, m, identity_markers({0, 5, 9}), {}), InputError);
+  CHECK_THROWS_AS(fit_source(m, bad, identity_markers({0, 5, 9}), {}), InputError);
+}
