@@ -34,11 +34,17 @@ struct Primitive {
   Eigen::MatrixX3d position;   //!< #V by 3
   Eigen::MatrixX3d normal;     //!< #V by 3 or empty
   Eigen::MatrixX4d tangent;    //!< #V by 4 or empty
-  Eigen::MatrixX3i triangles;  //!< #F by 3; strips and fans converted to triangles
+  //! #F by 3; strips and fans converted to triangles (their zero-area
+  //! stitching triangles dropped); empty for points/lines primitives, which
+  //! are kept (so indices match the document) but skipped with a warning.
+  Eigen::MatrixX3i triangles;
   Eigen::MatrixXi joints;      //!< #V by 4k (all JOINTS_n sets side by side) or empty
-  Eigen::MatrixXd weights;     //!< #V by 4k, same shape as joints, rows sum to 1
+  //! #V by 4k, same shape as joints, rows sum to 1: the reader renormalizes
+  //! (one warning per primitive with the number of vertices that were off);
+  //! all-zero rows are bound to their first joint.
+  Eigen::MatrixXd weights;
   std::vector<MorphTarget> targets;
-  std::vector<std::string> attributes;  //!< attribute names as stored ("POSITION", "TEXCOORD_0", ...)
+  std::vector<std::string> attributes;  //!< attribute names, sorted ("JOINTS_0", "POSITION", "TEXCOORD_0", ...)
   int material = -1;
   int mode = 4;        //!< glTF primitive mode as stored (4 = triangles)
   bool draco = false;  //!< decoded from KHR_draco_mesh_compression
@@ -96,7 +102,7 @@ struct Asset {
   std::vector<Mesh> meshes;
   std::vector<Skin> skins;
   std::vector<Animation> animations;
-  std::vector<std::string> extensions_used;
+  std::vector<std::string> extensions_used;  //!< extensionsUsed as stored in the file (Draco included)
   std::shared_ptr<const GltfDocument> document;  //!< null for static formats
 };
 
