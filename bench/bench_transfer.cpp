@@ -154,6 +154,7 @@ int main(int argc, char** argv) {
     else levels.push_back(std::atoi(a.c_str()));
   }
   if (levels.empty()) levels = {0, 2};
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);
   try {
     dtx::Diagnostics diag;
     const double t0 = now();

@@ -25,6 +25,7 @@ namespace {
 using Clock = std::chrono::steady_clock;
 using SpMat = Eigen::SparseMatrix<double>;
 using RowPoints = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
+using RowTriangles = Eigen::Matrix<int, Eigen::Dynamic, 3, Eigen::RowMajor>;
 
 // Eigen's wrapper with the factor exposed, for cholmod_solve2 (which reuses
 // its solution and workspace buffers across back-substitutions).
@@ -132,9 +133,9 @@ struct DeformationTransfer::Impl {
 
   Points source_rest;
   RowPoints source_rest_rows;  // row-major copy: the per-frame loops read whole vertices
-  Triangles source_F;
+  RowTriangles source_F;
   Points target_rest;
-  Triangles target_F;
+  RowTriangles target_F;
 
   // Source triangles referenced by a kept pair: rest frame V and V^-1 (eq. 3-4).
   std::vector<Eigen::Matrix3d> source_frame, source_frame_inv;  // indexed by source triangle
@@ -528,44 +529,59 @@ Points DeformationTransfer::Impl::finish(const RowPoints& frame, const double* X
                                          const Eigen::MatrixX3d& piece_delta, const Eigen::Vector3d& global_delta,
                                          RowPoints& U) const {
   const int nt = static_cast<int>(target_rest.rows());
-  U.setZero(nt, 3);
+  U.resize(nt, 3);
+  double* u = U.data();
   for (int v = 0; v < nt; ++v) {
-    if (free_index[v] >= 0) {
-      const Eigen::Index r = free_index[v];
-      U(v, 0) = X[r], U(v, 1) = X[r + ldx], U(v, 2) = X[r + 2 * ldx];
+    double* uv = u + 3 * v;
+    if (const Eigen::Index r = free_index[v]; r >= 0) {
+      uv[0] = X[r], uv[1] = X[r + ldx], uv[2] = X[r + 2 * ldx];
     } else if (fixed_index[v] >= 0 && fixed_pin_source[fixed_index[v]] >= 0) {
       const int sv = fixed_pin_source[fixed_index[v]];
-      U.row(v) = (L * (frame.row(sv) - source_rest_rows.row(sv)).transpose()).transpose();
+      Eigen::Map<Eigen::Vector3d> pinned(uv);
+      pinned = L * (frame.row(sv) - source_rest_rows.row(sv)).transpose();
+    } else {
+      uv[0] = uv[1] = uv[2] = 0.0;
     }
   }
   // Anchoring: each unpinned piece is translated so that the pair-weighted
   // mean of its triangle centroids moves by the mapped mean displacement of
   // the corresponding source triangles.
-  RowPoints achieved = RowPoints::Zero(pieces, 3);
+  std::vector<double> achieved(3 * static_cast<std::size_t>(pieces), 0.0), shift(achieved.size(), 0.0);
   for (int v = 0; v < nt; ++v)
-    if (vertex_piece[v] >= 0) achieved.row(vertex_piece[v]) += vertex_weight[v] * U.row(v);
-  RowPoints shift(pieces, 3);
+    if (const int p = vertex_piece[v]; p >= 0)
+      for (int k = 0; k < 3; ++k) achieved[3 * p + k] += vertex_weight[v] * u[3 * v + k];
   for (int p = 0; p < pieces; ++p)
-    shift.row(p) = piece_pinned[p] ? Eigen::RowVector3d::Zero()
-                                   : Eigen::RowVector3d((L * piece_delta.row(p).transpose()).transpose() -
-                                                        achieved.row(p) / piece_weight[p]);
-  RowPoints comp_mean = RowPoints::Zero(comps, 3);
+    if (!piece_pinned[p]) {
+      const Eigen::Vector3d target_shift = L * piece_delta.row(p).transpose();
+      for (int k = 0; k < 3; ++k) shift[3 * p + k] = target_shift[k] - achieved[3 * p + k] / piece_weight[p];
+    }
+  std::vector<double> comp_mean(3 * static_cast<std::size_t>(comps), 0.0);
   for (int v = 0; v < nt; ++v)
-    if (vertex_piece[v] >= 0) {
-      U.row(v) += shift.row(vertex_piece[v]);
-      comp_mean.row(vertex_comp[v]) += vertex_weight[v] * U.row(v);
+    if (const int p = vertex_piece[v]; p >= 0) {
+      const int c = vertex_comp[v];
+      for (int k = 0; k < 3; ++k) {
+        u[3 * v + k] += shift[3 * p + k];
+        comp_mean[3 * c + k] += vertex_weight[v] * u[3 * v + k];
+      }
     }
   // Loose vertices follow their component's mean motion, or the mapped mean
   // source translation where the component has no energy triangle at all.
-  const Eigen::RowVector3d global_shift = (L * global_delta).transpose();
-  for (int c = 0; c < comps; ++c)
-    comp_mean.row(c) = comp_weight[c] > 0 ? Eigen::RowVector3d(comp_mean.row(c) / comp_weight[c]) : global_shift;
-  for (int v = 0; v < nt; ++v)
-    if (vertex_piece[v] < 0) U.row(v) = vertex_comp[v] >= 0 ? Eigen::RowVector3d(comp_mean.row(vertex_comp[v])) : global_shift;
-  for (const auto& [tv, sv] : loose_pins)
-    U.row(tv) = (L * (frame.row(sv) - source_rest_rows.row(sv)).transpose()).transpose();
+  if (stats.loose_vertices > 0 || !loose_pins.empty()) {
+    const Eigen::Vector3d global_shift = L * global_delta;
+    for (int c = 0; c < comps; ++c)
+      for (int k = 0; k < 3; ++k)
+        comp_mean[3 * c + k] = comp_weight[c] > 0 ? comp_mean[3 * c + k] / comp_weight[c] : global_shift[k];
+    for (int v = 0; v < nt; ++v)
+      if (vertex_piece[v] < 0)
+        for (int k = 0; k < 3; ++k) u[3 * v + k] = vertex_comp[v] >= 0 ? comp_mean[3 * vertex_comp[v] + k] : global_shift[k];
+    for (const auto& [tv, sv] : loose_pins)
+      U.row(tv) = (L * (frame.row(sv) - source_rest_rows.row(sv)).transpose()).transpose();
+  }
   Points out(nt, 3);
-  out.noalias() = target_rest + U;
+  const double* rest = target_rest.data();
+  double* o = out.data();
+  for (int k = 0; k < 3; ++k)
+    for (int v = 0; v < nt; ++v) o[k * nt + v] = rest[k * nt + v] + u[3 * v + k];
   return out;
 }
 
