@@ -258,6 +258,7 @@ Points fit_source(const TriMesh& source, const TriMesh& target, const std::vecto
     if (col[v] >= 0) free_vertices.push_back(v);
   Eigen::MatrixX3d closest(nfree_v, 3);
   std::vector<char> has_closest(nfree_v, 0);
+  std::vector<int> last_triangle(nfree_v, -1);  // previous step's answer: a tight starting bound
   rep.steps.clear();
   for (std::size_t step = 0; step < schedule.size(); ++step) {
     Diagnostics::check_interrupt();
@@ -277,8 +278,9 @@ Points fit_source(const TriMesh& source, const TriMesh& target, const std::vecto
           const Eigen::Vector3d nv = N.row(v).transpose();
           has_closest[c] = 0;
           if (nv.squaredNorm() == 0) continue;
-          const auto hit = locator.closest_facing(Y.row(v).transpose(), nv);
+          const auto hit = locator.closest_facing(Y.row(v).transpose(), nv, last_triangle[c]);
           if (hit.triangle < 0) continue;
+          last_triangle[c] = hit.triangle;
           closest.row(c) = hit.point.transpose();
           has_closest[c] = 1;
         }
@@ -310,7 +312,10 @@ Points fit_source(const TriMesh& source, const TriMesh& target, const std::vecto
   std::vector<int> eval = free_vertices;
   eval.insert(eval.end(), fixed_list.begin(), fixed_list.end());
   detail::parallel_for(static_cast<int>(eval.size()), options.threads, [&](int begin, int end) {
-    for (int i = begin; i < end; ++i) dist[i] = locator.closest(Y.row(eval[i]).transpose()).distance;
+    for (int i = begin; i < end; ++i) {
+      const int c = col[eval[i]];
+      dist[i] = locator.closest(Y.row(eval[i]).transpose(), c >= 0 ? last_triangle[c] : -1).distance;
+    }
   });
   double sum = 0, mx = 0;
   for (double d : dist) {
@@ -329,7 +334,8 @@ Points fit_source(const TriMesh& source, const TriMesh& target, const std::vecto
     int count = 0;
     for (int i = begin; i < end; ++i) {
       const int f = valid_list[i];
-      const auto hit = locator.closest(FC.row(f).transpose());
+      const int c = col[source.F(f, 0)];
+      const auto hit = locator.closest(FC.row(f).transpose(), c >= 0 ? last_triangle[c] : -1);
       if (hit.triangle >= 0 && FN.row(f).dot(locator.normals().row(hit.triangle)) < 0) ++count;
     }
     flipped_count += count;

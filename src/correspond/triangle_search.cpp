@@ -157,8 +157,13 @@ SurfaceLocator::SurfaceLocator(const TriMesh& mesh)
 SurfaceLocator::~SurfaceLocator() = default;
 
 template <class Filter>
-SurfaceLocator::Hit SurfaceLocator::closest_if(const Eigen::Vector3d& p, Filter&& keep) const {
+SurfaceLocator::Hit SurfaceLocator::closest_if(const Eigen::Vector3d& p, Filter&& keep, int hint) const {
   Hit hit;
+  if (hint >= 0 && hint < static_cast<int>(radius_.size()) && radius_[hint] > 0 && keep(hint)) {
+    const Eigen::Vector3d x = closest_point_on_triangle(p, mesh_.V.row(mesh_.F(hint, 0)), mesh_.V.row(mesh_.F(hint, 1)),
+                                                        mesh_.V.row(mesh_.F(hint, 2)));
+    hit = {hint, x, (x - p).norm()};
+  }
   for (const auto& bucket : buckets_) {  // bucket 0, the bulk of the triangles, first: it tightens the bound
     const double r_max = bucket->r_max;
     const std::vector<int>& tris = bucket->triangles;
@@ -186,12 +191,13 @@ SurfaceLocator::Hit SurfaceLocator::closest_if(const Eigen::Vector3d& p, Filter&
   return hit;
 }
 
-SurfaceLocator::Hit SurfaceLocator::closest(const Eigen::Vector3d& p) const {
-  return closest_if(p, [](int) { return true; });
+SurfaceLocator::Hit SurfaceLocator::closest(const Eigen::Vector3d& p, int hint) const {
+  return closest_if(p, [](int) { return true; }, hint);
 }
 
-SurfaceLocator::Hit SurfaceLocator::closest_facing(const Eigen::Vector3d& p, const Eigen::Vector3d& normal) const {
-  return closest_if(p, [&](int f) { return N_.row(f).dot(normal) > 0; });
+SurfaceLocator::Hit SurfaceLocator::closest_facing(const Eigen::Vector3d& p, const Eigen::Vector3d& normal,
+                                                   int hint) const {
+  return closest_if(p, [&](int f) { return N_.row(f).dot(normal) > 0; }, hint);
 }
 
 void parallel_for(int n, int threads, const std::function<void(int, int)>& body) {

@@ -71,10 +71,12 @@ class SurfaceLocator {
     double distance = std::numeric_limits<double>::infinity();
   };
 
-  //! Closest point on any triangle of nonzero area.
-  Hit closest(const Eigen::Vector3d& p) const;
+  //! Closest point on any triangle of nonzero area. `hint`: a triangle likely
+  //! to be close (e.g. the previous answer), used only to start with a tight
+  //! bound; the result is exact either way.
+  Hit closest(const Eigen::Vector3d& p, int hint = -1) const;
   //! Closest point on triangles with dot(face normal, normal) > 0.
-  Hit closest_facing(const Eigen::Vector3d& p, const Eigen::Vector3d& normal) const;
+  Hit closest_facing(const Eigen::Vector3d& p, const Eigen::Vector3d& normal, int hint = -1) const;
 
   const Eigen::MatrixX3d& normals() const { return N_; }
   const Eigen::MatrixX3d& centroids() const { return C_; }
@@ -83,7 +85,7 @@ class SurfaceLocator {
  private:
   struct Bucket;
   template <class Filter>
-  Hit closest_if(const Eigen::Vector3d& p, Filter&& keep) const;
+  Hit closest_if(const Eigen::Vector3d& p, Filter&& keep, int hint) const;
   const TriMesh& mesh_;
   Eigen::MatrixX3d N_, C_;
   std::vector<double> radius_;

@@ -87,3 +87,18 @@ TEST_CASE("parallel_for covers the range once", "[correspond][search]") {
   });
   CHECK(std::all_of(hits.begin(), hits.end(), [](int h) { return h == 1; }));
 }
+
+TEST_CASE("SurfaceLocator: a hint never changes the answer", "[correspond][search]") {
+  const TriMesh m = test::icosphere(3);
+  const detail::SurfaceLocator loc(m);
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1.5, 1.5);
+  std::uniform_int_distribution<int> tri(0, static_cast<int>(m.F.rows()) - 1);
+  for (int i = 0; i < 200; ++i) {
+    const Eigen::Vector3d p(u(rng), u(rng), u(rng)), n = Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized();
+    const int hint = tri(rng);
+    CHECK(loc.closest(p, hint).distance == Approx(loc.closest(p).distance).margin(1e-14));
+    CHECK(loc.closest_facing(p, n, hint).distance == Approx(loc.closest_facing(p, n).distance).margin(1e-14));
+    CHECK(loc.closest_facing(p, n, hint).triangle >= 0);
+  }
+}
