@@ -310,8 +310,9 @@ LoadedGltf load_gltf(const std::string& path, Diagnostics& diag, const ReadOptio
       } else {
         const std::string rel = checked_relative_uri(path, what, uri);
         const fs::path file = base / rel;
-        if (!fs::is_regular_file(file, ec) || !cfs.inside(file.string()))
-          throw InputError(path + ": " + what + ": file '" + uri + "' not found");
+        if (!fs::is_regular_file(file, ec)) throw InputError(path + ": " + what + ": file '" + uri + "' not found");
+        if (!cfs.inside(file.string()))
+          throw InputError(path + ": " + what + ": uri '" + uri + "' resolves outside the folder of the file (refused)");
         const std::uintmax_t size = fs::file_size(file, ec);
         if (size != len)
           throw InputError(path + ": " + what + ": '" + uri + "' has " + std::to_string(size) +
@@ -361,7 +362,10 @@ LoadedGltf load_gltf(const std::string& path, Diagnostics& diag, const ReadOptio
         image_data_uris[i] = uri;
       } else {
         const std::string rel = checked_relative_uri(path, what, uri);
-        if (!fs::is_regular_file(base / rel, ec)) diag.warn(path + ": " + what + ": file '" + uri + "' not found");
+        if (!fs::is_regular_file(base / rel, ec))
+          diag.warn(path + ": " + what + ": file '" + uri + "' not found");
+        else if (!cfs.inside((base / rel).string()))
+          throw InputError(path + ": " + what + ": uri '" + uri + "' resolves outside the folder of the file (refused)");
       }
     }
   }

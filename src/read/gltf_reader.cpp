@@ -418,6 +418,9 @@ class GltfConverter {
             break;
           }
         }
+        const tinygltf::Accessor& oa = model_.accessors[std::size_t(s.output)];
+        if (oa.componentType != kFloat && !oa.normalized)
+          fail(what, "integer output values must be normalized");
         if (out.values.size() != rows * std::size_t(cols))
           fail(what, "output has " + std::to_string(out.values.size() / std::size_t(cols)) + " values of " +
                          std::to_string(cols) + ", expected " + std::to_string(rows) + " (" +

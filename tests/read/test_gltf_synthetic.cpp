@@ -211,6 +211,24 @@ TEST_CASE("gltf synthetic: CUBICSPLINE and STEP animations", "[read][gltf][synth
   CHECK(a.animations[0].end() == 2.0);
 }
 
+TEST_CASE("gltf synthetic: images are carried, not decoded", "[read][gltf][synthetic]") {
+  GltfBuilder b = one_triangle();
+  const std::string png_uri = "data:image/png;base64," + dtx_test::base64({0x89, 'P', 'N', 'G', 1, 2, 3, 4});
+  dtx_test::write_bytes("texture.png", {0x89, 'P', 'N', 'G'});
+  b.j["images"] = {{{"uri", png_uri}}, {{"uri", "texture.png"}}, {{"uri", "missing%20file.png"}}};
+  dtx::Diagnostics diag;
+  dtx::Asset a = read(b.write("images.gltf"), diag);
+  const auto& images = a.document->model.images;
+  REQUIRE(images.size() == 3);
+  CHECK(images[0].uri == png_uri);
+  CHECK(images[1].uri == "texture.png");
+  CHECK(images[2].uri == "missing%20file.png");
+  CHECK(images[0].image.empty());  // never decoded
+  REQUIRE(diag.warnings().size() == 1);
+  CHECK(diag.warnings()[0].find("image 2: file 'missing%20file.png' not found") != std::string::npos);
+  CHECK(a.document->base_dir == std::filesystem::path(dtx_test::temp_dir()).string());
+}
+
 // ---- refusals: one test per rule -------------------------------------------------
 
 TEST_CASE("gltf malformed: index out of range", "[read][gltf][malformed]") {
@@ -362,6 +380,19 @@ TEST_CASE("gltf malformed: URIs outside the file's folder are refused", "[read][
   j["images"] = {{{"uri", "../../secret.png"}}};
   const std::string p4 = dtx_test::write_text("image_escape.gltf", j.dump());
   require_throws_with<dtx::InputError>([&] { read(p4, diag); }, "image 0: uri '../../secret.png' points outside");
+  // A symbolic link leading out of the folder is refused too.
+  j = one_triangle().finished();
+  const std::string outside = std::filesystem::temp_directory_path().string() + "/dtx_outside.bin";
+  {
+    std::ofstream(outside, std::ios::binary) << std::string(42, '\0');
+    const std::filesystem::path link = std::filesystem::path(dtx_test::temp_dir()) / "link.bin";
+    std::filesystem::remove(link);
+    std::filesystem::create_symlink(outside, link);
+    j["buffers"][0]["uri"] = "link.bin";
+    const std::string p6 = dtx_test::write_text("symlink_escape.gltf", j.dump());
+    require_throws_with<dtx::InputError>([&] { read(p6, diag); }, "buffer 0: uri 'link.bin' resolves outside the folder of the file");
+  }
+  j = one_triangle().finished();
   j["images"] = {{{"uri", "http://example.com/a.png"}}};
   const std::string p5 = dtx_test::write_text("image_url.gltf", j.dump());
   require_throws_with<dtx::InputError>([&] { read(p5, diag); }, "is not a relative file path");
