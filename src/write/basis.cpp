@@ -4,17 +4,6 @@
 
 namespace dtx {
 
-namespace {
-// worst per-vertex distance of D - D * W * W^T (W: F by k, orthonormal columns)
-double worst_error(const Eigen::MatrixXd& D, const Eigen::MatrixXd& W) {
-  const Eigen::MatrixXd R = D - (D * W) * W.transpose();
-  double worst = 0;
-  for (Eigen::Index v = 0; v < R.rows(); v += 3)
-    for (Eigen::Index f = 0; f < R.cols(); ++f)
-      worst = std::max(worst, R.block(v, f, 3, 1).squaredNorm());
-  return std::sqrt(worst);
-}
-}  // namespace
 
 DeltaBasis fit_basis(const Eigen::MatrixXd& D, double max_error) {
   const Eigen::Index F = D.cols();
@@ -30,16 +19,20 @@ DeltaBasis fit_basis(const Eigen::MatrixXd& D, double max_error) {
   while (rank < F && lambda(rank) > top * 1e-24 && lambda(rank) > 0) ++rank;
   rank = std::max<Eigen::Index>(rank, 1);
 
-  // smallest k in [1, rank] meeting the bound (binary search; the error is
-  // non-increasing in k up to round-off)
-  Eigen::Index lo = 1, hi = rank;
-  double hi_error = worst_error(D, V.leftCols(hi));
-  if (hi_error <= max_error) {
-    while (lo < hi) {
-      Eigen::Index mid = (lo + hi) / 2;
-      double e = worst_error(D, V.leftCols(mid));
-      if (e <= max_error) { hi = mid; hi_error = e; }
-      else lo = mid + 1;
+  // smallest k in [1, rank] meeting the bound: the per-vertex error is not
+  // monotonic in k, so scan, updating the residual one rank at a time
+  Eigen::MatrixXd R = D;
+  Eigen::Index hi = rank;
+  double hi_error = 0;
+  for (Eigen::Index k = 1; k <= rank; ++k) {
+    R.noalias() -= (D * V.col(k - 1)) * V.col(k - 1).transpose();
+    double worst = 0;
+    for (Eigen::Index v = 0; v < R.rows(); v += 3)
+      for (Eigen::Index f = 0; f < F; ++f) worst = std::max(worst, R.block(v, f, 3, 1).squaredNorm());
+    hi_error = std::sqrt(worst);
+    if (hi_error <= max_error) {
+      hi = k;
+      break;
     }
   }
   const Eigen::Index k = hi;

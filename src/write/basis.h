@@ -12,7 +12,7 @@ struct DeltaBasis {
 };
 
 //! The smallest truncated SVD of D (3V by F, one frame's deltas per column)
-//! whose worst per-vertex reconstruction error is at most max_error (absolute),
+//! whose worst per-vertex reconstruction error is at most max_error (absolute), or the full rank,
 //! at least one vector. Computed from the eigen-decomposition of the F by F
 //! Gram matrix D^T D; columns scaled so each coefficient column peaks at 1.
 DeltaBasis fit_basis(const Eigen::MatrixXd& D, double max_error);

@@ -851,7 +851,15 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
   // -- images embedded as buffer views
   for (std::size_t i = 0; i < out.images.size(); ++i) {
     std::string mime;
-    std::vector<unsigned char> bytes = image_bytes(in, int(i), base_dir, file, &mime);
+    std::vector<unsigned char> bytes;
+    try {
+      bytes = image_bytes(in, int(i), base_dir, file, &mime);
+    } catch (const InputError& e) {
+      // an unreadable external image stays a reference, as in the input
+      if (in.images[i].uri.empty() || tinygltf::IsDataURI(in.images[i].uri)) throw;
+      if (warn) diag.warn(std::string(e.what()) + "; the output keeps its URI '" + in.images[i].uri + "'");
+      continue;
+    }
     tinygltf::Image& img = out.images[i];
     img.bufferView = bb.add_view(bytes.data(), bytes.size());
     img.mimeType = mime;
