@@ -40,6 +40,10 @@ Points fit_source(const TriMesh& source, const TriMesh& target, const std::vecto
   if (n == 0 || m == 0) throw CorrespondenceError("fit_source: the source mesh has no triangles");
   if (target.F.rows() == 0) throw CorrespondenceError("fit_source: the target mesh has no triangles");
 
+  auto bad_weight = [](double w) { return !std::isfinite(w) || w < 0; };
+  if (bad_weight(options.w_smooth) || bad_weight(options.w_identity) || !(options.w_smooth + options.w_identity > 0) ||
+      std::any_of(options.w_closest.begin(), options.w_closest.end(), bad_weight))
+    throw UsageError("fit_source: the weights must be finite and >= 0, and w_smooth + w_identity > 0");
   if (!source.V.allFinite()) throw InputError("fit_source: the source mesh has non-finite vertex positions");
   if (!target.V.allFinite()) throw InputError("fit_source: the target mesh has non-finite vertex positions");
 

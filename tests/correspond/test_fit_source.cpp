@@ -100,3 +100,17 @@ TEST_CASE("fit_source refuses non-finite input", "[correspond][fit]") {
   CHECK_THROWS_AS(fit_source(bad, m, identity_markers({0, 5, 9}), {}), InputError);
   CHECK_THROWS_AS(fit_source(m, bad, identity_markers({0, 5, 9}), {}), InputError);
 }
+
+TEST_CASE("fit_source refuses negative or non-finite weights", "[correspond][fit]") {
+  const TriMesh m = test::icosphere(1);
+  CorrespondOptions o;
+  o.w_closest = {1, -2};
+  CHECK_THROWS_AS(fit_source(m, m, identity_markers({0, 5, 9}), o), UsageError);
+  o = {};
+  o.w_smooth = 0;
+  o.w_identity = 0;
+  CHECK_THROWS_AS(fit_source(m, m, identity_markers({0, 5, 9}), o), UsageError);
+  o = {};
+  o.w_identity = std::numeric_limits<double>::infinity();
+  CHECK_THROWS_AS(fit_source(m, m, identity_markers({0, 5, 9}), o), UsageError);
+}
