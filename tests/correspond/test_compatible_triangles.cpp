@@ -24,7 +24,7 @@ TEST_CASE("compatible_triangles of a mesh with itself contains every identity pa
   CHECK(rep.target_fallback == 0);
 }
 
-TEST_CASE("compatible_triangles: normals must be within 90 degrees; no target triangle is left out",
+TEST_CASE("compatible_triangles: normals within 90 degrees, no target triangle left out",
           "[correspond][compatible]") {
   const TriMesh m = test::icosphere(2);
   TriMesh flipped = m;  // same surface, every normal reversed
