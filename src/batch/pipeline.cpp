@@ -356,7 +356,7 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
   OutputContent content;
   if (fr.targets_mode) {
     for (std::size_t k = 0; k < fr.target_poses.size(); ++k)
-      content.targets.emplace_back(fr.target_names[k], std::move(fr.target_poses[k]));
+      content.targets.push_back(OutputTarget{fr.target_names[k], std::move(fr.target_poses[k])});
     content.animations = std::move(fr.weight_animations);
   } else {
     content.clips = std::move(fr.clips);
