@@ -63,7 +63,10 @@ Eigen::VectorXd evaluate_channel(const Channel& c, double t) {
   auto finish = [&](Eigen::VectorXd v) {
     if (rotation) {
       const double n = v.norm();
-      if (n > 0) v /= n;
+      if (n > 0)
+        v /= n;
+      else
+        v = Eigen::Vector4d(0, 0, 0, 1);  // zero quaternion in the data: no rotation rather than a collapse
     }
     return v;
   };

@@ -11,7 +11,8 @@ std::vector<NodeState> rest_state(const Asset& asset) {
   for (std::size_t i = 0; i < asset.nodes.size(); ++i) {
     const Node& n = asset.nodes[i];
     s[i].translation = n.translation;
-    s[i].rotation = n.rotation.normalized();
+    // A zero quaternion (invalid, but seen in the wild) would collapse the node: treat as identity.
+    s[i].rotation = n.rotation.norm() > 1e-12 ? n.rotation.normalized() : Eigen::Quaterniond::Identity();
     s[i].scale = n.scale;
     std::size_t targets = 0;
     if (n.mesh >= 0 && n.mesh < static_cast<int>(asset.meshes.size()))
@@ -82,6 +83,7 @@ Poser::Poser(const Asset& asset, const SceneMesh& scene) : asset_(asset), vertic
         throw InputError(where + ": node " + std::to_string(inst.node) + " uses skin " +
                          std::to_string(skin_index) + ", which does not exist");
       const Skin& skin = asset.skins[skin_index];
+      if (skin.joints.empty()) throw InputError(where + ": skin " + std::to_string(skin_index) + " has no joints");
       for (int j : skin.joints)
         if (j < 0 || j >= static_cast<int>(asset.nodes.size()))
           throw InputError(where + ": skin " + std::to_string(skin_index) + " joint " + std::to_string(j) +
@@ -126,7 +128,6 @@ Poser::Poser(const Asset& asset, const SceneMesh& scene) : asset_(asset), vertic
         }
         d.offset.push_back(static_cast<int>(d.joint.size()));
       }
-      if (skin.joints.empty()) throw InputError(where + ": skin " + std::to_string(skin_index) + " has no joints");
     }
     data_.push_back(std::move(d));
   }

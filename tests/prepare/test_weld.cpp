@@ -143,5 +143,8 @@ TEST_CASE("weld of 50K vertices takes well under 20 ms") {
   CHECK(r.components == 1);
   CHECK(r.boundary_edges == 2 * (nx + ny));
   INFO("weld 50K vertices: " << best << " ms");
+#if defined(NDEBUG) && !defined(__SANITIZE_ADDRESS__)
+  // The budget; only meaningful in an optimized build (sanitizer builds run ~40x slower).
   CHECK(best < 20);
+#endif
 }
