@@ -263,7 +263,7 @@ TEST_CASE("rigid animation of an unskinned mesh follows its animated parent") {
   CHECK_THROWS_AS(dtx::sample_animations(a, s, {2}, {}, diag), dtx::UsageError);
 }
 
-TEST_CASE("linear blend skinning: morph first, then skin; several joint sets; node transform ignored") {
+TEST_CASE("linear blend skinning: morph first then skin, several joint sets, node transform ignored") {
   dtx::Asset a = morph_asset();
   dtx::Primitive& p = a.meshes[0].primitives[0];
   // JOINTS_0 / JOINTS_1 side by side: vertex 0 is split 0.5/0.5 across the two sets.
