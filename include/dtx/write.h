@@ -72,7 +72,7 @@ struct WriteStats {
   std::size_t bytes = 0;         //!< total bytes written (.glb, or .gltf + .bin)
   int morph_targets = 0;         //!< morph targets per retargeted mesh
   int frames = 0;                //!< frames written (frames mode)
-  int basis_size = 0;            //!< max_error > 0: basis vectors used (= targets)
+  int basis_size = 0;            //!< max_error > 0: basis vectors used (= targets); 0 when no basis smaller than the frames meets max_error
   double basis_error = 0;        //!< max_error > 0: worst vertex error / bbox diagonal
   std::size_t bytes_saved = 0;   //!< max_error > 0: bytes saved against one target per frame
   int sparse_accessors = 0;      //!< morph/weights accessors written sparse

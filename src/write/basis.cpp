@@ -30,6 +30,7 @@ DeltaBasis fit_basis(const Eigen::MatrixXd& D, double max_error) {
     for (Eigen::Index v = 0; v < R.rows(); v += 3)
       for (Eigen::Index f = 0; f < F; ++f) worst = std::max(worst, R.block(v, f, 3, 1).squaredNorm());
     hi_error = std::sqrt(worst);
+    out.errors.push_back(hi_error);
     if (hi_error <= max_error) {
       hi = k;
       break;

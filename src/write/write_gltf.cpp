@@ -402,6 +402,15 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
     }
     const DeltaBasis basis = fit_basis(D, opt.max_error * diag_len);
     const Index k = basis.vectors.cols();
+    if (k >= F) {
+      if (warn)
+        diag.warn("write_gltf: max_error " + std::to_string(opt.max_error) + ": no basis smaller than the " +
+                  std::to_string(F) + " frames meets it (" + std::to_string(F - 1) + " vectors: " +
+                  std::to_string(basis.errors.size() >= std::size_t(F - 1) && F > 1
+                                     ? basis.errors[std::size_t(F - 2)] / diag_len
+                                     : 0.0) +
+                  " of the bbox diagonal); writing one target per frame");
+    } else {
     coefficients = basis.coefficients;
     // normals/tangents: least-squares combination of the per-frame deltas
     // with the same coefficients, M = C (C^T C)^-1
@@ -431,6 +440,7 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
     deltas = std::move(out);
     stats.basis_size = int(k);
     stats.basis_error = diag_len > 0 ? basis.error / diag_len : 0;
+    }
   }
   const Index T = Index(deltas.size());
   if (frames_mode) {
