@@ -1,4 +1,4 @@
-// Usage: node skin_reference.mjs FILE.glb ANIMATION TIME...
+// Usage: node skin_reference.mjs FILE.glb|FILE.gltf ANIMATION TIME...
 // Loads FILE with three.js's GLTFLoader, sets an AnimationMixer playing
 // animation ANIMATION to each TIME (seconds) and prints one JSON object:
 //   {"meshes": [{"name", "skinned", "vertices"}], "times": [...],
@@ -8,21 +8,18 @@
 // meshes in scene traversal order. The dtx test suite compares this with
 // dtx::sample_animations. Textures are dropped: Node has no image decoder.
 import fs from 'node:fs';
+import path from 'node:path';
 import * as THREE from 'three';
 import { GLTFLoader } from 'three/examples/jsm/loaders/GLTFLoader.js';
 
 const [file, animArg, ...timeArgs] = process.argv.slice(2);
 if (!file || animArg === undefined || timeArgs.length === 0) {
-  console.error('usage: node skin_reference.mjs FILE.glb ANIMATION TIME...');
+  console.error('usage: node skin_reference.mjs FILE.glb|FILE.gltf ANIMATION TIME...');
   process.exit(2);
 }
 
-// Strip images/textures from the JSON chunk so the loader never needs a DOM.
-function withoutImages(bytes) {
-  const dv = new DataView(bytes.buffer, bytes.byteOffset, bytes.byteLength);
-  if (dv.getUint32(0, true) !== 0x46546c67) throw new Error(`${file}: not a GLB file`);
-  const jsonLength = dv.getUint32(12, true);
-  const json = JSON.parse(new TextDecoder().decode(bytes.subarray(20, 20 + jsonLength)));
+// Drops images and texture references so the loader never needs a DOM.
+function stripImages(json) {
   delete json.images;
   delete json.textures;
   delete json.samplers;
@@ -34,6 +31,27 @@ function withoutImages(bytes) {
     }
     delete m.extensions;
   }
+}
+
+// .gltf: external buffers inlined as data: URIs (Node's fetch has no file: URLs).
+function gltfText(bytes) {
+  const json = JSON.parse(new TextDecoder().decode(bytes));
+  stripImages(json);
+  for (const b of json.buffers ?? []) {
+    if (b.uri && !b.uri.startsWith('data:')) {
+      const data = fs.readFileSync(path.resolve(path.dirname(file), decodeURIComponent(b.uri)));
+      b.uri = 'data:application/octet-stream;base64,' + data.toString('base64');
+    }
+  }
+  return JSON.stringify(json);
+}
+
+// .glb: the JSON chunk rewritten, the binary chunk kept.
+function glbBuffer(bytes) {
+  const dv = new DataView(bytes.buffer, bytes.byteOffset, bytes.byteLength);
+  const jsonLength = dv.getUint32(12, true);
+  const json = JSON.parse(new TextDecoder().decode(bytes.subarray(20, 20 + jsonLength)));
+  stripImages(json);
   let text = JSON.stringify(json);
   while (text.length % 4) text += ' ';
   const jsonBytes = new TextEncoder().encode(text);
@@ -50,7 +68,13 @@ function withoutImages(bytes) {
   return out.buffer;
 }
 
-const data = withoutImages(new Uint8Array(fs.readFileSync(file)));
+// FileLoader (used for data: URI buffers) reports progress with a DOM event class.
+globalThis.ProgressEvent ??= class ProgressEvent extends Event {
+  constructor(type, init = {}) { super(type); Object.assign(this, init); }
+};
+const bytes = new Uint8Array(fs.readFileSync(file));
+const isGlb = bytes.length >= 12 && new DataView(bytes.buffer, bytes.byteOffset).getUint32(0, true) === 0x46546c67;
+const data = isGlb ? glbBuffer(bytes) : gltfText(bytes);
 const gltf = await new Promise((resolve, reject) => new GLTFLoader().parse(data, '', resolve, reject));
 
 const animation = Number(animArg);

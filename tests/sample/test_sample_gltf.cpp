@@ -55,6 +55,38 @@ std::string run(const std::string& cmd, int* status) {
   return out;
 }
 
+// Runs tests/js/skin_reference.mjs on file at the given times; returns its
+// JSON. Fails (not skips) when node or three.js is missing.
+nlohmann::json three_reference(const std::string& file, int animation, const std::vector<double>& times) {
+  const std::string script = std::string(DTX_SOURCE_DIR) + "/tests/js/skin_reference.mjs";
+  int status = 0;
+  if (run("node --version 2>/dev/null", &status).empty() || status != 0)
+    FAIL("node (Node.js) is not installed: the three.js cross-check needs it");
+  if (!std::filesystem::exists(std::string(DTX_SOURCE_DIR) + "/tests/js/node_modules/three"))
+    FAIL("three.js is missing: run `npm install` in " << DTX_SOURCE_DIR << "/tests/js");
+  std::ostringstream cmd;
+  cmd.precision(17);
+  cmd << "node '" << script << "' '" << file << "' " << animation;
+  for (double t : times) cmd << ' ' << t;
+  const std::string out = run(cmd.str(), &status);
+  INFO(cmd.str());
+  REQUIRE(status == 0);
+  nlohmann::json j = nlohmann::json::parse(out);
+  REQUIRE(j["frames"].size() == times.size());
+  return j;
+}
+
+// Largest distance between our frame and three's flat x,y,z list.
+double three_difference(const dtx::Points& mine, const nlohmann::json& flat) {
+  REQUIRE(flat.size() == static_cast<std::size_t>(3 * mine.rows()));
+  double worst = 0;
+  for (Eigen::Index v = 0; v < mine.rows(); ++v) {
+    const RowVector3d theirs(flat[3 * v].get<double>(), flat[3 * v + 1].get<double>(), flat[3 * v + 2].get<double>());
+    worst = std::max(worst, (mine.row(v) - theirs).norm());
+  }
+  return worst;
+}
+
 // Nearest vertex of B for each vertex of A (brute force).
 std::vector<Eigen::Index> nearest(const dtx::Points& A, const dtx::Points& B) {
   std::vector<Eigen::Index> out(A.rows());
@@ -168,9 +200,28 @@ TEST_CASE("AnimatedMorphCube: each key pose is base + sum of weight times target
   }
 }
 
+TEST_CASE("AnimatedMorphCube: morph poses between keys agree with three.js") {
+  const dtx::Asset a = load("AnimatedMorphCube/AnimatedMorphCube.gltf");
+  const dtx::SceneMesh s = dtx::scene_mesh(a);
+  const dtx::Clip c = sample(a, s, 13);  // 13 fps: between the 30 fps keys
+  std::vector<double> times;
+  std::vector<std::size_t> frames;
+  for (std::size_t f = 0; f < c.times.size(); f += 5) times.push_back(c.times[f]), frames.push_back(f);
+  const nlohmann::json j = three_reference(kGltf + "AnimatedMorphCube/AnimatedMorphCube.gltf", 0, times);
+  REQUIRE(j["meshes"].size() == 1);
+  const double diag = dtx::bbox_diagonal(s.mesh.V);
+  double moved = 0;
+  for (std::size_t k = 0; k < frames.size(); ++k) {
+    const double worst = three_difference(c.frames[frames[k]], j["frames"][k]);
+    INFO("t = " << times[k] << ": largest difference " << worst / diag << " of the bbox diagonal");
+    CHECK(worst < 1e-5 * diag);
+    moved = std::max(moved, (c.frames[frames[k]] - s.mesh.V).rowwise().norm().maxCoeff());
+  }
+  CHECK(moved > 0.1 * diag);
+}
+
 TEST_CASE("CesiumMan: skinned poses agree with three.js") {
   const std::string glb = kGltf + "CesiumMan/CesiumMan.glb";
-  const std::string script = std::string(DTX_SOURCE_DIR) + "/tests/js/skin_reference.mjs";
   const dtx::Asset a = load("CesiumMan/CesiumMan.glb");
   const dtx::SceneMesh s = dtx::scene_mesh(a);
   REQUIRE(s.mesh.V.rows() == 3273);
@@ -183,33 +234,15 @@ TEST_CASE("CesiumMan: skinned poses agree with three.js") {
     checks.emplace_back(keys.times[f], &keys.frames[f]);
   for (std::size_t f = 1; f < uniform.times.size(); f += 3) checks.emplace_back(uniform.times[f], &uniform.frames[f]);
 
-  int status = 0;
-  if (run("node --version 2>/dev/null", &status).empty() || status != 0)
-    FAIL("node (Node.js) is not installed: the three.js cross-check needs it");
-  if (!std::filesystem::exists(std::string(DTX_SOURCE_DIR) + "/tests/js/node_modules/three"))
-    FAIL("three.js is missing: run `npm install` in " << DTX_SOURCE_DIR << "/tests/js");
-  std::ostringstream cmd;
-  cmd.precision(17);
-  cmd << "node '" << script << "' '" << glb << "' 0";
-  for (const auto& c : checks) cmd << ' ' << c.first;
-  const std::string out = run(cmd.str(), &status);
-  INFO(cmd.str());
-  REQUIRE(status == 0);
-  const nlohmann::json j = nlohmann::json::parse(out);
+  std::vector<double> times;
+  for (const auto& c : checks) times.push_back(c.first);
+  const nlohmann::json j = three_reference(glb, 0, times);
   REQUIRE(j["meshes"].size() == 1);
   REQUIRE(j["meshes"][0]["skinned"].get<bool>());
-  REQUIRE(j["frames"].size() == checks.size());
 
   const double diag = dtx::bbox_diagonal(s.mesh.V);
   for (std::size_t c = 0; c < checks.size(); ++c) {
-    const auto& flat = j["frames"][c];
-    REQUIRE(flat.size() == 3 * 3273);
-    const dtx::Points& mine = *checks[c].second;
-    double worst = 0;
-    for (Eigen::Index v = 0; v < mine.rows(); ++v) {
-      const RowVector3d theirs(flat[3 * v].get<double>(), flat[3 * v + 1].get<double>(), flat[3 * v + 2].get<double>());
-      worst = std::max(worst, (mine.row(v) - theirs).norm());
-    }
+    const double worst = three_difference(*checks[c].second, j["frames"][c]);
     INFO("t = " << checks[c].first << ": largest difference " << worst / diag << " of the bbox diagonal");
     CHECK(worst < 1e-5 * diag);
   }
