@@ -8,10 +8,10 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$here"
 [ -f build-fuzz/CMakeCache.txt ] || CC=clang CXX=clang++ cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DDTX_FUZZ=ON -DDTX_BUILD_TESTS=OFF -DDTX_BUILD_BENCH=OFF >/dev/null
-cmake --build build-fuzz -j"$(nproc)" --target fuzz_gltf fuzz_obj fuzz_markers fuzz_manifest
+cmake --build build-fuzz -j"$(nproc)" --target fuzz_gltf fuzz_obj fuzz_markers fuzz_manifest fuzz_cache
 data="$here/../shared/data"
 seeds=build-fuzz/seeds
-mkdir -p "$seeds"/{gltf,obj,markers,manifest} build-fuzz/crashes
+mkdir -p "$seeds"/{gltf,obj,markers,manifest,cache} build-fuzz/crashes
 cp -f samples/*.gltf "$seeds/gltf/" 2>/dev/null || true
 find "$data/gltf" \( -name '*.gltf' -o -name '*.glb' \) -size -400k -exec cp -f {} "$seeds/gltf/" \; 2>/dev/null || true
 find tests/data -name '*.gl*' -exec cp -f {} "$seeds/gltf/" \; 2>/dev/null || true
@@ -21,8 +21,13 @@ cp -f samples/markers.json "$seeds/markers/"
 [ -f "$data/sumner/horse-camel.cons" ] && cp -f "$data/sumner/horse-camel.cons" "$seeds/markers/"
 cp -f docs/examples/*.json "$seeds/manifest/" 2>/dev/null || true
 printf '{"jobs":[{"source":"a.glb","target":"b.obj","output":"c.glb","options":{"fps":30}}]}' > "$seeds/manifest/min.json"
+# a small real correspondence file as the cache seed
+if [ ! -f "$seeds/cache/samples.dtxcorr" ] && [ -x build/dtx ]; then
+  build/dtx -q correspond samples/source.gltf samples/target.gltf --markers samples/markers.json \
+    -o "$seeds/cache/samples.dtxcorr" || true
+fi
 status=0
-for h in gltf obj markers manifest; do
+for h in gltf obj markers manifest cache; do
   echo "fuzz_$h: ${seconds}s" >&2
   ( cd build-fuzz/crashes && ASAN_OPTIONS=detect_leaks=0 "../fuzz_$h" -max_total_time="$seconds" -max_len=262144 \
       -rss_limit_mb=2048 -timeout=10 -print_final_stats=1 "../../$seeds/$h" 2>&1 | grep -E 'stat::number_of_executed_units|ERROR|SUMMARY|Done' ) \
