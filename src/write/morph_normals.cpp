@@ -5,7 +5,9 @@
 #include <cmath>
 #include <numeric>
 
+#include <Eigen/LU>
 #include <Eigen/SVD>
+
 
 namespace dtx {
 
@@ -38,6 +40,29 @@ Eigen::Matrix3d triangle_frame(const Points& V, const Triangles& F, int f) {
   const double l = n.norm();
   E.col(2) = l > 0 ? Eigen::Vector3d(n / std::sqrt(l)) : Eigen::Vector3d::Zero();
   return E;
+}
+// Rotation of the polar decomposition of M (the rotation maximizing
+// trace(R^T M)): scaled Newton iteration X <- (g X + X^-T / g) / 2 (Higham),
+// quadratic and far cheaper than a 3x3 SVD; the SVD only where M is near
+// singular or a reflection.
+Eigen::Matrix3d polar_rotation(const Eigen::Matrix3d& M) {
+  const double n = M.norm();
+  const double det = M.determinant();
+  if (n > 0 && det > 1e-9 * n * n * n) {
+    Eigen::Matrix3d X = M / n;
+    for (int it = 0; it < 30; ++it) {
+      const double g = std::cbrt(1.0 / std::abs(X.determinant()));
+      const Eigen::Matrix3d Y = 0.5 * (g * X + X.inverse().transpose() / g);
+      const double change = (Y - X).cwiseAbs().maxCoeff();
+      X = Y;
+      if (change < 1e-14) break;
+    }
+    return X;
+  }
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(M, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d U = svd.matrixU();
+  if ((U * svd.matrixV().transpose()).determinant() < 0) U.col(2) = -U.col(2);
+  return U * svd.matrixV().transpose();
 }
 }  // namespace
 
@@ -89,9 +114,10 @@ NormalRotator::NormalRotator(const TriMesh& rest, const Eigen::MatrixX3d& normal
 
 std::vector<Eigen::Quaterniond> NormalRotator::rotations(const Points& deformed) const {
   // Per vertex: the rotation best mapping its triangles' rest frames onto the
-  // deformed ones (polar factor of sum D R^T, exact for rigid motions), then
-  // corrected by the smallest rotation that takes the rotated rest
-  // area-weighted normal onto the deformed one (flat shading stays flat).
+  // deformed ones (rotation of the polar decomposition of sum D R^T, exact for
+  // rigid motions), then corrected by the smallest rotation that takes the
+  // rotated rest area-weighted normal onto the deformed one (flat shading
+  // stays flat).
   const int nf = int(F_.rows()), nv = int(rest_sum_.rows());
   Eigen::MatrixX3d area(nf, 3);
   std::vector<Eigen::Matrix3d> cov(nf);
@@ -109,11 +135,8 @@ std::vector<Eigen::Quaterniond> NormalRotator::rotations(const Points& deformed)
       sum += area.row(faces_[k]).transpose();
       M += cov[faces_[k]];
     }
-    Eigen::JacobiSVD<Eigen::Matrix3d> svd(M, Eigen::ComputeFullU | Eigen::ComputeFullV);
-    Eigen::Matrix3d U = svd.matrixU();
-    if ((U * svd.matrixV().transpose()).determinant() < 0) U.col(2) = -U.col(2);
-    Eigen::Quaterniond R(U * svd.matrixV().transpose());
     const Eigen::Vector3d r = rest_sum_.row(v).transpose();
+    Eigen::Quaterniond R(polar_rotation(M));
     if (r.squaredNorm() > 0 && sum.squaredNorm() > 0)
       R = Eigen::Quaterniond::FromTwoVectors(R * r, sum) * R;
     out[v] = R.normalized();
