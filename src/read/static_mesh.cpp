@@ -3,11 +3,14 @@
 #include <charconv>
 #include <cstring>
 #include <iterator>
+#include <cctype>
 #include <cmath>
+#include <cstdint>
 #include <fstream>
 #include <string_view>
 #include <filesystem>
 #include <mutex>
+#include <set>
 #include <sstream>
 #include <vector>
 
@@ -136,73 +139,238 @@ class ListImporter final : public OpenMesh::IO::BaseImporter {
 // read at a time, with both streams captured instead of printed.
 std::mutex g_openmesh_mutex;
 
+// Keeps the first `cap` characters written to it and drops the rest, so a
+// reader stuck printing the same complaint cannot exhaust memory.
+class CappedBuffer : public std::streambuf {
+ public:
+  explicit CappedBuffer(std::size_t cap) : cap_(cap) {}
+  const std::string& text() const { return text_; }
+
+ protected:
+  int_type overflow(int_type c) override {
+    if (c != traits_type::eof() && text_.size() < cap_) text_.push_back(char(c));
+    return traits_type::not_eof(c);
+  }
+  std::streamsize xsputn(const char* s, std::streamsize n) override {
+    if (text_.size() < cap_) text_.append(s, std::min<std::size_t>(std::size_t(n), cap_ - text_.size()));
+    return n;
+  }
+
+ private:
+  std::string text_;
+  std::size_t cap_;
+};
+
 // Swaps the streams' buffers rather than connecting targets: OpenMesh's
 // multiplexer leaks every target it disconnects.
 class CaptureOpenMeshLog {
  public:
   CaptureOpenMeshLog()
-      : err_old_(::omerr().rdbuf(err_.rdbuf())),
-        log_old_(::omlog().rdbuf(discard_.rdbuf())),
-        out_old_(::omout().rdbuf(discard_.rdbuf())) {}
+      : err_old_(::omerr().rdbuf(&err_)), log_old_(::omlog().rdbuf(&discard_)), out_old_(::omout().rdbuf(&discard_)) {}
   ~CaptureOpenMeshLog() {
     ::omerr().rdbuf(err_old_);
     ::omlog().rdbuf(log_old_);
     ::omout().rdbuf(out_old_);
   }
-  std::string errors() const { return err_.str(); }
+  std::string errors() const { return err_.text(); }
 
  private:
-  std::ostringstream err_, discard_;
+  CappedBuffer err_{4096}, discard_{0};
   std::streambuf* err_old_;
   std::streambuf* log_old_;
   std::streambuf* out_old_;
 };
 
-// OpenMesh's OFF parser skips a vertex line they cannot parse (shifting
-// every later index) or leave it uninitialized; check coordinates first.
-void check_off_vertices(const std::string& path) {
+// OpenMesh's text readers trust the file: an OFF or PLY header promising
+// 10^16 vertices makes them loop for ever on a failed stream, and OFF
+// coordinates that do not parse are left uninitialized. dtx checks the
+// structure first, so OpenMesh only ever sees files it can finish.
+std::vector<std::string> tokens(const std::string& line) {
+  std::vector<std::string> t;
+  std::size_t i = 0;
+  while (i < line.size()) {
+    while (i < line.size() && std::isspace(static_cast<unsigned char>(line[i]))) ++i;
+    std::size_t j = i;
+    while (j < line.size() && !std::isspace(static_cast<unsigned char>(line[j]))) ++j;
+    if (j > i) t.push_back(line.substr(i, j - i));
+    i = j;
+  }
+  return t;
+}
+
+bool parse_count(const std::string& w, std::uint64_t& out) {
+  auto [p, ec] = std::from_chars(w.data(), w.data() + w.size(), out);
+  return ec == std::errc() && p == w.data() + w.size();
+}
+
+void check_off(const std::string& path, const ReadOptions& options) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(path + ": cannot open file");
   std::string line;
-  long line_no = 0, vertex = 0, off_remaining = -1;
-  bool off_header = false;
-  auto check_coords = [&](const char* p, const char* end) {
-    for (int k = 0; k < 3; ++k) {
-      while (p < end && (*p == ' ' || *p == '\t' || *p == '\r')) ++p;
-      double x = 0.0;
-      auto [next, ec] = std::from_chars(p, end, x);
-      if (ec != std::errc() || !std::isfinite(x))
-        throw InputError(path + ": line " + std::to_string(line_no) + ": vertex " + std::to_string(vertex) +
-                         " has a " + (ec == std::errc() ? "non-finite" : "malformed") + " coordinate");
-      p = next;
-    }
-    ++vertex;
+  long line_no = 0;
+  auto bad = [&](const std::string& why) {
+    throw InputError(path + ": line " + std::to_string(line_no) + ": " + why);
   };
-  while (std::getline(in, line)) {
-    ++line_no;
-    const char* p = line.data();
-    const char* end = p + line.size();
-    while (p < end && (*p == ' ' || *p == '\t')) ++p;
-    if (p == end || *p == '#') continue;
-    // OFF: header keyword, then "nv nf ne", then nv vertex lines.
-    if (!off_header) {
-      if (std::string_view(p, std::size_t(end - p)).rfind("OFF", 0) != 0) return;  // other OFF variants: OpenMesh alone
-      if (std::string_view(p, std::size_t(end - p)).find("BINARY") != std::string_view::npos) return;
-      off_header = true;
-      p += 3;
-      while (p < end && (*p == ' ' || *p == '\t' || *p == '\r')) ++p;
-      if (p == end) continue;
+  // Next line with content (comments and blank lines skipped), as tokens.
+  auto next = [&](std::vector<std::string>& t) {
+    while (std::getline(in, line)) {
+      ++line_no;
+      const std::size_t hash = line.find('#');
+      if (hash != std::string::npos) line.resize(hash);
+      t = tokens(line);
+      if (!t.empty()) return true;
     }
-    if (off_remaining < 0) {
-      auto [next, ec] = std::from_chars(p, end, off_remaining);
-      if (ec != std::errc() || off_remaining < 0) throw InputError(path + ": malformed OFF header");
-      continue;
+    return false;
+  };
+  std::vector<std::string> t;
+  if (!next(t)) throw InputError(path + ": empty OFF file");
+  const std::string& kw = t[0];
+  const bool keyword_ok = kw.size() >= 3 && kw.compare(kw.size() - 3, 3, "OFF") == 0 &&
+                          kw.substr(0, kw.size() - 3).find_first_not_of("STCN") == std::string::npos;
+  if (!keyword_ok) {
+    if (kw.find("OFF") != std::string::npos)
+      throw UnsupportedError(path + ": OFF variant '" + kw.substr(0, 16) + "' is not supported");
+    bad("expected an OFF header");
+  }
+  if (t.size() > 1 && t[1] == "BINARY") throw UnsupportedError(path + ": binary OFF is not supported");
+  std::vector<std::string> counts(t.begin() + 1, t.end());
+  while (counts.size() < 2) {
+    if (!next(t)) bad("missing vertex and face counts");
+    counts.insert(counts.end(), t.begin(), t.end());
+  }
+  std::uint64_t nv = 0, nf = 0;
+  if (!parse_count(counts[0], nv) || !parse_count(counts[1], nf)) bad("malformed vertex/face counts");
+  if (nv > options.max_elements || nf > options.max_elements)
+    throw InputError(path + ": " + std::to_string(nv) + " vertices / " + std::to_string(nf) +
+                     " faces exceed the limit of " + std::to_string(options.max_elements));
+  for (std::uint64_t v = 0; v < nv; ++v) {
+    if (!next(t))
+      throw InputError(path + ": file ends after " + std::to_string(v) + " of " + std::to_string(nv) + " vertices");
+    if (t.size() < 3) bad("vertex " + std::to_string(v) + " has fewer than 3 coordinates");
+    for (int k = 0; k < 3; ++k) {
+      double x = 0.0;
+      auto [p, ec] = std::from_chars(t[std::size_t(k)].data(), t[std::size_t(k)].data() + t[std::size_t(k)].size(), x);
+      if (ec != std::errc() || !std::isfinite(x))
+        bad("vertex " + std::to_string(v) + " has a " + (ec == std::errc() ? "non-finite" : "malformed") +
+            " coordinate");
     }
-    if (off_remaining == 0) return;
-    check_coords(p, end);
-    --off_remaining;
+  }
+  for (std::uint64_t f = 0; f < nf; ++f) {
+    if (!next(t))
+      throw InputError(path + ": file ends after " + std::to_string(f) + " of " + std::to_string(nf) + " faces");
+    std::uint64_t k = 0;
+    if (!parse_count(t[0], k) || k + 1 > t.size()) bad("face " + std::to_string(f) + " is malformed");
+    for (std::uint64_t i = 1; i <= k; ++i) {
+      std::uint64_t idx = 0;
+      if (!parse_count(t[std::size_t(i)], idx)) bad("face " + std::to_string(f) + " has a malformed index");
+      if (idx >= nv)
+        bad("face " + std::to_string(f) + " references vertex " + std::to_string(idx) + " (" + std::to_string(nv) +
+            " vertices)");
+    }
   }
 }
+
+// OpenMesh's PLY header parser loops forever on some malformed headers
+// (an unknown keyword, for one); dtx checks the header grammar first.
+void check_ply(const std::string& path, const ReadOptions& options) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(path + ": cannot open file");
+  static const std::set<std::string> scalar = {"char",  "uchar", "short",  "ushort", "int",    "uint",
+                                               "float", "double", "int8",  "uint8",  "int16",  "uint16",
+                                               "int32", "uint32", "float32", "float64"};
+  auto bad = [&](long n, const std::string& why) {
+    throw InputError(path + ": malformed PLY header, line " + std::to_string(n) + ": " + why);
+  };
+  std::string line, format;
+  std::size_t read = 0;
+  struct Element {
+    std::uint64_t count = 0;
+    std::uint64_t min_bytes = 0;  // per instance in binary files
+  };
+  std::vector<Element> elements;
+  auto size_of = [](const std::string& type) -> std::uint64_t {
+    if (type.find("char") != std::string::npos || type.find("8") != std::string::npos) return 1;
+    if (type.find("short") != std::string::npos || type.find("16") != std::string::npos) return 2;
+    if (type == "double" || type == "float64") return 8;
+    return 4;
+  };
+  long n = 1;
+  for (; std::getline(in, line); ++n) {
+    read += line.size() + 1;
+    if (read > (1u << 20)) bad(n, "no end_header in the first MiB");
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    std::istringstream ls(line);
+    std::vector<std::string> t;
+    for (std::string w; ls >> w;) t.push_back(w);
+    if (n == 1) {
+      if (t.size() != 1 || t[0] != "ply") bad(n, "expected 'ply'");
+      continue;
+    }
+    if (t.empty()) bad(n, "empty line");
+    const std::string& k = t[0];
+    auto is_count = [](const std::string& w) { return !w.empty() && w.size() < 12 && w.find_first_not_of("0123456789") == std::string::npos; };
+    if (k == "end_header") break;
+    if (k == "comment" || k == "obj_info") continue;
+    if (k == "format") {
+      if (t.size() != 3 || (t[1] != "ascii" && t[1] != "binary_little_endian" && t[1] != "binary_big_endian"))
+        bad(n, "bad format line");
+      format = t[1];
+    } else if (k == "element") {
+      if (t.size() != 3 || !is_count(t[2])) bad(n, "bad element line");
+      Element e;
+      parse_count(t[2], e.count);
+      if (e.count > options.max_elements)
+        throw InputError(path + ": PLY element '" + t[1].substr(0, 32) + "' count " + t[2] +
+                         " exceeds the limit of " + std::to_string(options.max_elements));
+      elements.push_back(e);
+    } else if (k == "property") {
+      const bool list = t.size() == 5 && t[1] == "list" && scalar.count(t[2]) && scalar.count(t[3]);
+      const bool plain = t.size() == 3 && scalar.count(t[1]);
+      if (!list && !plain) bad(n, "bad property line");
+      if (elements.empty()) bad(n, "property before any element");
+      elements.back().min_bytes += size_of(list ? t[2] : t[1]);
+    } else {
+      bad(n, "unknown keyword '" + k.substr(0, 32) + "'");
+    }
+  }
+  if (!in) throw InputError(path + ": malformed PLY header: no end_header");
+  if (format.empty()) throw InputError(path + ": malformed PLY header: no format line");
+  // The body must hold what the header promises (one line per instance in ASCII).
+  std::uint64_t needed = 0;
+  if (format == "ascii") {
+    for (const Element& e : elements) needed += e.count;
+    std::uint64_t lines = 0;
+    while (lines < needed && std::getline(in, line))
+      if (line.find_first_not_of(" \t\r") != std::string::npos) ++lines;
+    if (lines < needed)
+      throw InputError(path + ": PLY header promises " + std::to_string(needed) + " element lines, the file has " +
+                       std::to_string(lines));
+  } else {
+    for (const Element& e : elements) needed += e.count * e.min_bytes;
+    const std::streamoff body = in.tellg();
+    in.seekg(0, std::ios::end);
+    const std::uint64_t rest = std::uint64_t(in.tellg() - body);
+    if (rest < needed)
+      throw InputError(path + ": PLY header promises at least " + std::to_string(needed) + " bytes of data, the file has " +
+                       std::to_string(rest));
+  }
+}
+
+// Binary STL: 80-byte header, triangle count, 50 bytes per triangle. OpenMesh
+// takes a file as binary when its size matches that count, else as ASCII.
+void check_stl(const std::string& path, const ReadOptions& options) {
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
+  if (!in) throw InputError(path + ": cannot open file");
+  const std::uint64_t size = std::uint64_t(in.tellg());
+  if (size < 84) return;
+  in.seekg(80);
+  std::uint32_t n = 0;
+  in.read(reinterpret_cast<char*>(&n), 4);
+  if (size == 84 + 50 * std::uint64_t(n) && n > options.max_elements)
+    throw InputError(path + ": " + std::to_string(n) + " triangles exceed the limit of " +
+                     std::to_string(options.max_elements));
+}
+
 
 // OBJ is parsed here rather than by OpenMesh: its line-by-line stringstream
 // parser takes ~70 ms on the camel (these meshes are read many times), and it
@@ -319,7 +487,9 @@ TriMesh read_static_mesh(const std::string& path, const std::string& ext, Diagno
   if (!fs::is_regular_file(path, ec)) throw InputError(path + ": not a regular file");
 
   if (ext == "obj") return parse_obj(path, diag, options);
-  if (ext == "off") check_off_vertices(path);
+  if (ext == "off") check_off(path, options);
+  if (ext == "ply") check_ply(path, options);
+  if (ext == "stl") check_stl(path, options);
 
   ListImporter importer;
   std::string om_errors;

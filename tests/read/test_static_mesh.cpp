@@ -156,6 +156,17 @@ TEST_CASE("read_mesh: malformed static meshes are refused", "[read][static][malf
       "line 2: vertex 1 has a malformed coordinate");
   require_throws_with<dtx::InputError>(
       [&] { dtx::read_mesh(write_temp("garbage.ply", "this is not a ply file\n"), diag); }, "garbage.ply");
+  // OpenMesh's PLY parser would loop forever on this header (unknown keyword).
+  require_throws_with<dtx::InputError>(
+      [&] {
+        dtx::read_mesh(write_temp("badheader.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                                                   "propert_header\n0 0 0\n"),
+                       diag);
+      },
+      "badheader.ply: malformed PLY header, line 5: unknown keyword 'propert_header'");
+  require_throws_with<dtx::InputError>(
+      [&] { dtx::read_mesh(write_temp("noend.ply", "ply\nformat ascii 1.0\nelement vertex 3\n"), diag); },
+      "no end_header");
   require_throws_with<dtx::UnsupportedError>([&] { dtx::read_mesh(write_temp("x.fbx", "abc"), diag); },
                                              "unsupported file type");
   dtx::ReadOptions small;
@@ -165,7 +176,33 @@ TEST_CASE("read_mesh: malformed static meshes are refused", "[read][static][malf
       "vertex count exceeds the limit of 2");
   require_throws_with<dtx::InputError>(
       [&] { dtx::read_mesh(write_temp("tri.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"), diag, small); },
-      "3 vertices exceed the limit of 2");
+      "3 vertices / 1 faces exceed the limit of 2");
+  // Headers promising more than the file holds (OpenMesh would loop on a failed stream).
+  require_throws_with<dtx::InputError>(
+      [&] { dtx::read_mesh(write_temp("huge.off", "OFF\n44444444444444444 2 0\n0 0 0\n"), diag); },
+      "44444444444444444 vertices / 2 faces exceed the limit");
+  require_throws_with<dtx::InputError>(
+      [&] { dtx::read_mesh(write_temp("short.off", "OFF\n4 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n3 0 1 2\n"), diag); },
+      "short.off: file ends after 1 of 2 faces");
+  require_throws_with<dtx::InputError>(
+      [&] { dtx::read_mesh(write_temp("badface.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 5\n"), diag); },
+      "line 6: face 0 references vertex 5 (3 vertices)");
+  require_throws_with<dtx::UnsupportedError>(
+      [&] { dtx::read_mesh(write_temp("four.off", "4OFF\n1 0 0\n0 0 0 1\n"), diag); }, "OFF variant '4OFF'");
+  require_throws_with<dtx::InputError>(
+      [&] {
+        dtx::read_mesh(write_temp("short.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                                               "property float y\nproperty float z\nend_header\n0 0 0\n"),
+                       diag);
+      },
+      "short.ply: PLY header promises 3 element lines, the file has 1");
+  require_throws_with<dtx::InputError>(
+      [&] {
+        dtx::read_mesh(write_temp("short_bin.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 1000\n"
+                                                   "property float x\nproperty float y\nproperty float z\nend_header\n"),
+                       diag);
+      },
+      "promises at least 12000 bytes of data, the file has 0");
   require_throws_with<dtx::InputError>(
       [&] { dtx::read_mesh(write_temp("neg.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -1 -2 -4\n"), diag); },
       "line 4: face references vertex -4 but only 3 vertices");
