@@ -7,7 +7,9 @@
 
 #include <Eigen/Dense>
 
+#include "dtx/correspond.h"
 #include "dtx/error.h"
+#include "dtx/markers.h"
 #include "dtx/read.h"
 #include "dtx/transfer.h"
 #include "transfer/meshes.h"
@@ -357,4 +359,46 @@ TEST_CASE("horse poses move a scaled, rotated horse rigidly and consistently", "
   const Eigen::RowVector3d src = mean_centroid_shift(horse.V, pose, horse.F, all);
   const Eigen::RowVector3d tgt = mean_centroid_shift(target.V, Y, target.F, all);
   CHECK((tgt - src * dt.stats().displacement_map.transpose()).norm() < 1e-9 * bbox_diagonal(target.V));
+}
+
+TEST_CASE("horse poses transfer to the camel through the real correspondence", "[transfer][data]") {
+  Diagnostics diag;
+  const std::string dir = std::string(DTX_SHARED_DATA) + "/sumner/";
+  const TriMesh horse = read_mesh(dir + "horse-reference.obj", diag);
+  const TriMesh camel = read_mesh(dir + "camel-reference.obj", diag);
+  std::vector<Marker> markers;
+  for (const MarkerSpec& m : read_markers(dir + "horse-camel.cons").markers)
+    markers.push_back({m.source.vertex, m.target.vertex});
+  const CorrespondResult corr = correspond(horse, camel, markers);
+  TransferOptions options;
+  for (const Marker& m : markers) options.pins.push_back({m.source, m.target});
+  for (bool pinned : {false, true}) {
+    const DeformationTransfer dt(horse, camel, corr.pairs, pinned ? options : TransferOptions{});
+    const TransferStats& s = dt.stats();
+    CHECK(s.pairs_used == long(corr.pairs.size()));
+    CHECK(s.unmatched_target_triangles == 0);
+    CHECK(s.rigid_components == 0);
+    CHECK(s.anchored_components == (pinned ? 0 : s.energy_components));
+    CHECK((dt.solve(horse.V) - camel.V).cwiseAbs().maxCoeff() == 0.0);
+    const double diag_camel = bbox_diagonal(camel.V);
+    for (int i = 1; i <= 10; ++i) {
+      const Points pose = read_mesh(horse_path(i), diag).V;
+      const Points X = dt.solve(pose);
+      REQUIRE(X.allFinite());
+      INFO("pose " << i << (pinned ? " (pinned)" : ""));
+      // Posed, not exploded: the camel moves like the horse does, in size.
+      const double horse_motion = (pose - horse.V).rowwise().norm().maxCoeff() / bbox_diagonal(horse.V);
+      const double camel_motion = (X - camel.V).rowwise().norm().maxCoeff() / diag_camel;
+      CHECK(camel_motion > 0.2 * horse_motion);
+      CHECK(camel_motion < 5.0 * horse_motion);
+      CHECK(bbox_diagonal(X) / diag_camel > 0.7);
+      CHECK(bbox_diagonal(X) / diag_camel < 1.4);
+      if (pinned)
+        for (const Marker& m : markers) {
+          const Eigen::RowVector3d expect =
+              camel.V.row(m.target) + (s.displacement_map * (pose.row(m.source) - horse.V.row(m.source)).transpose()).transpose();
+          CHECK((X.row(m.target) - expect).norm() == 0.0);
+        }
+    }
+  }
 }
