@@ -138,11 +138,11 @@ struct DeformationTransfer::Impl {
   RowTriangles target_F;
 
   // Source triangles referenced by a kept pair: rest frame V and V^-1 (eq. 3-4).
-  std::vector<Eigen::Matrix3d> source_frame, source_frame_inv;  // indexed by source triangle
+  std::vector<Eigen::Matrix3d> source_frame, source_frame_inv;  // indexed by source triangle (inverse: build only)
 
   // Energy triangles (non-degenerate target triangles with >= 1 usable pair).
   std::vector<int> energy_tri;             // target triangle index
-  std::vector<Eigen::Matrix3d> energy_D;   // rows: D for v1, v2, v3 (reduced eq. 5)
+  std::vector<Eigen::Matrix3d> energy_D;   // rows: D for v1, v2, v3 (reduced eq. 5); build only
   std::vector<int> pair_start, pair_src;   // CSR: source triangles of each energy triangle
   std::vector<Eigen::Matrix3d> pair_Q;     // D_t V_s^-T: the pair's right-hand side is Q (V~ - V)'
   struct SourceWeight {
@@ -182,7 +182,7 @@ struct DeformationTransfer::Impl {
   void build(const Correspondence& correspondence, Diagnostics* diag);
   void assemble_rhs(const Points& frame, RowPoints& X, RowPoints& acc, double* B, Eigen::Index ldb,
                     Eigen::MatrixX3d& piece_delta, Eigen::Vector3d& global_delta) const;
-  Points finish(const RowPoints& frame, const double* X, Eigen::Index ldx, const Eigen::MatrixX3d& piece_delta,
+  Points finish(const Points& frame, const double* X, Eigen::Index ldx, const Eigen::MatrixX3d& piece_delta,
                 const Eigen::Vector3d& global_delta, RowPoints& U) const;
 };
 
@@ -282,6 +282,7 @@ void DeformationTransfer::Impl::build(const Correspondence& correspondence, Diag
   for (int e = 0; e < ne; ++e)
     for (int p = pair_start[e]; p < pair_start[e + 1]; ++p)
       pair_Q[p] = energy_D[e] * source_frame_inv[pair_src[p]].transpose();
+  source_frame_inv = {};  // folded into pair_Q
 
   // Pieces of the energy (triangles sharing a vertex) and mesh components.
   UnionFind uf_energy(nt), uf_mesh(nt);
@@ -442,6 +443,7 @@ void DeformationTransfer::Impl::build(const Correspondence& correspondence, Diag
       }
     }
   }
+  energy_D = {};  // folded into pair_Q and K
   SpMat K_ff(nf, nf);
   K_ff.setFromTriplets(tff.begin(), tff.end());
   tff = {};
@@ -525,7 +527,7 @@ void DeformationTransfer::Impl::assemble_rhs(const Points& frame, RowPoints& X, 
   }
 }
 
-Points DeformationTransfer::Impl::finish(const RowPoints& frame, const double* X, Eigen::Index ldx,
+Points DeformationTransfer::Impl::finish(const Points& frame, const double* X, Eigen::Index ldx,
                                          const Eigen::MatrixX3d& piece_delta, const Eigen::Vector3d& global_delta,
                                          RowPoints& U) const {
   const int nt = static_cast<int>(target_rest.rows());
@@ -641,7 +643,6 @@ std::vector<Points> DeformationTransfer::solve(const std::vector<Points>& source
   cholmod_common& cm = w.llt.cholmod();
   const int workers = std::min(threads, block);
   std::vector<RowPoints> scratch_X(static_cast<std::size_t>(workers)), scratch_acc(static_cast<std::size_t>(workers));
-  std::vector<RowPoints> frames_rows(static_cast<std::size_t>(block));
   Eigen::MatrixXd B;
   for (int first = 0; first < total; first += block) {
     Diagnostics::check_interrupt();
@@ -656,7 +657,6 @@ std::vector<Points> DeformationTransfer::solve(const std::vector<Points>& source
       for (int j = k * count / workers; j < (k + 1) * count / workers; ++j) {
         m.assemble_rhs(source_frames[first + j], scratch_X[k], scratch_acc[k], B.data() + 3 * j * B.rows(), B.rows(),
                        piece_delta[j], global_delta[j]);
-        frames_rows[j].swap(scratch_X[k]);
       }
     });
     auto t1 = Clock::now();
@@ -686,7 +686,7 @@ std::vector<Points> DeformationTransfer::solve(const std::vector<Points>& source
     parallel_for(workers, workers, [&](int k) {
       for (int j = k * count / workers; j < (k + 1) * count / workers; ++j)
         out[first + j] =
-            m.finish(frames_rows[j], X ? X + 3 * j * ldx : nullptr, ldx, piece_delta[j], global_delta[j], scratch_acc[k]);
+            m.finish(source_frames[first + j], X ? X + 3 * j * ldx : nullptr, ldx, piece_delta[j], global_delta[j], scratch_acc[k]);
     });
     for (int j = 0; j < count; ++j)
       if (!out[first + j].allFinite())
