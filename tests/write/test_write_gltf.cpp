@@ -2,7 +2,9 @@
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 
+#include "dtx/atomic_file.h"
 #include "dtx/error.h"
 #include "dtx/read.h"
 #include "dtx/sample.h"
@@ -514,20 +516,30 @@ TEST_CASE("write_gltf is atomic and checks its content", "[write]") {
   clip.times = {0.0, 1.0};
   clip.frames = {l.scene.mesh.V, Points::Zero(3, 3)};
   content.clips.push_back(clip);
-  const std::string file = test::out_dir() + "/must_not_exist.gltf";
+  const std::string dir = test::out_dir() + "/atomic";  // alone: other tests write in parallel
+  fs::create_directories(dir);
+  const std::string file = dir + "/must_not_exist.gltf";
   fs::remove(file);
-  fs::remove(test::out_dir() + "/must_not_exist.bin");
+  fs::remove(dir + "/must_not_exist.bin");
   Diagnostics d;
   CHECK_THROWS_AS(write_gltf(file, l.asset, l.scene, content, {}, d), UsageError);
   CHECK(!fs::exists(file));
-  CHECK(!fs::exists(test::out_dir() + "/must_not_exist.bin"));
+  CHECK(!fs::exists(dir + "/must_not_exist.bin"));
   content.clips[0].frames[1] = l.scene.mesh.V;
-  CHECK_THROWS_AS(write_gltf(test::out_dir() + "/no/such/dir/out.glb", l.asset, l.scene, content, {}, d), Error);
-  CHECK_THROWS_AS(write_gltf(test::out_dir() + "/out.fbx", l.asset, l.scene, content, {}, d), UsageError);
+  CHECK_THROWS_AS(write_gltf(dir + "/no/such/dir/out.glb", l.asset, l.scene, content, {}, d), Error);
+  CHECK_THROWS_AS(write_gltf(dir + "/out.fbx", l.asset, l.scene, content, {}, d), UsageError);
   content.clips[0].times = {1.0, 1.0};
   CHECK_THROWS_AS(write_gltf(file, l.asset, l.scene, content, {}, d), UsageError);
   CHECK(!fs::exists(file));
+  // a failed write leaves an existing file as it was
+  const std::string old = dir + "/old.glb";
+  { std::ofstream(old) << "old"; }
+  CHECK_THROWS_AS(write_gltf(old, l.asset, l.scene, content, {}, d), UsageError);
+  CHECK(dtx::read_file(old) == "old");
+  content.clips[0].times = {0.0, 1.0};
+  write_gltf(old, l.asset, l.scene, content, {}, d);
+  CHECK(dtx::read_file(old).substr(0, 4) == "glTF");
   // no temporaries left behind
-  for (const auto& e : fs::directory_iterator(test::out_dir()))
+  for (const auto& e : fs::directory_iterator(dir))
     CHECK(e.path().filename().string().find(".tmp-") == std::string::npos);
 }
