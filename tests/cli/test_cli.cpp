@@ -17,7 +17,7 @@ const std::string kData = DTX_SHARED_DATA;
 const std::string kSamples = std::string(DTX_SOURCE_DIR) + "/samples/";
 }  // namespace
 
-TEST_CASE("--version and --help with examples on every subcommand") {
+TEST_CASE("version and help, with examples on every subcommand") {
   const auto v = run(dtx_exe() + " --version");
   CHECK(v.code == 0);
   CHECK_THAT(v.out, Contains("dtx 0."));

@@ -116,8 +116,9 @@ TEST_CASE("weld keeps invalid indices invalid instead of aliasing a vertex") {
   CHECK(dtx::analyze(w.mesh).invalid_triangles == 1);
 }
 
-TEST_CASE("weld of 50K vertices takes well under 20 ms") {
+TEST_CASE("weld of a 50K-vertex split grid restores its connectivity") {
   // A 100 x 125 grid of quads split into 4 vertices each (50K vertices).
+  // (Timing: bench/bench_prepare.)
   const int nx = 100, ny = 125;
   dtx::TriMesh m;
   m.V.resize(4 * nx * ny, 3);
@@ -131,20 +132,9 @@ TEST_CASE("weld of 50K vertices takes well under 20 ms") {
       m.F.row(2 * q) << 4 * q, 4 * q + 1, 4 * q + 3;
       m.F.row(2 * q + 1) << 4 * q, 4 * q + 3, 4 * q + 2;
     }
-  dtx::WeldedMesh w;
-  double best = 1e9;
-  for (int rep = 0; rep < 3; ++rep) {
-    const auto t0 = std::chrono::steady_clock::now();
-    w = dtx::weld(m);
-    best = std::min(best, std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-  }
+  const dtx::WeldedMesh w = dtx::weld(m);
   CHECK(w.mesh.V.rows() == (nx + 1) * (ny + 1));
   const dtx::MeshReport r = dtx::analyze(w.mesh);
   CHECK(r.components == 1);
   CHECK(r.boundary_edges == 2 * (nx + ny));
-  INFO("weld 50K vertices: " << best << " ms");
-#if defined(NDEBUG) && !defined(__SANITIZE_ADDRESS__)
-  // The budget; only meaningful in an optimized build (sanitizer builds run ~40x slower).
-  CHECK(best < 20);
-#endif
 }
