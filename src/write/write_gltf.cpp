@@ -932,6 +932,9 @@ std::string serialize(tinygltf::Model& model, bool binary, const std::string& bi
   tinygltf::TinyGLTF io;
   std::ostringstream ss;
   if (binary) {
+    if (model.buffers[0].data.size() > 0xFFFFFFFFull - (64u << 20))
+      throw UnsupportedError("write_gltf: " + std::to_string(model.buffers[0].data.size()) +
+                             " bytes of binary data exceed what a GLB holds (4 GiB): write .gltf instead");
     model.buffers[0].uri.clear();
     if (!io.WriteGltfSceneToStream(&model, ss, false, true))
       throw WriteError("write_gltf: serializing the GLB failed");

@@ -508,6 +508,26 @@ TEST_CASE("OBJ target: frames on the camel, normals follow a rigid motion", "[wr
   check_frames_with_three(qfile, l, content, qs, 1e-5 * d + 2 * step / 32767.0);
 }
 
+TEST_CASE("write_gltf is deterministic and gltf_bytes builds the same file", "[write]") {
+  const Loaded l = load(gltf_asset("AnimatedMorphCube/AnimatedMorphCube.gltf"));
+  const OutputContent content = own_targets(l);
+  WriteOptions opt;
+  opt.mode = WriteOptions::Mode::Targets;
+  const std::string a = test::out_dir() + "/det_a.glb", b = test::out_dir() + "/det_b.glb";
+  Diagnostics d;
+  write_gltf(a, l.asset, l.scene, content, opt, d);
+  write_gltf(b, l.asset, l.scene, content, opt, d);
+  CHECK(read_file(a) == read_file(b));
+  WriteStats st;
+  const std::string bytes = gltf_bytes(l.asset, l.scene, content, opt, true, d, &st);
+  CHECK(bytes == read_file(a));
+  CHECK(st.bytes == bytes.size());
+  // the embedded .gltf variant validates on its own
+  const std::string embedded = test::out_dir() + "/det_embedded.gltf";
+  { std::ofstream(embedded, std::ios::binary) << gltf_bytes(l.asset, l.scene, content, opt, false, d); }
+  test::require_valid(embedded);
+}
+
 TEST_CASE("write_gltf is atomic and checks its content", "[write]") {
   const Loaded l = load(gltf_asset("AnimatedMorphCube/AnimatedMorphCube.gltf"));
   OutputContent content;
