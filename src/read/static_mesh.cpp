@@ -16,7 +16,6 @@
 
 #include <OpenMesh/Core/IO/IOManager.hh>
 #include <OpenMesh/Core/IO/importer/BaseImporter.hh>
-#include <OpenMesh/Core/IO/reader/OFFReader.hh>
 #include <OpenMesh/Core/IO/reader/PLYReader.hh>
 #include <OpenMesh/Core/IO/reader/STLReader.hh>
 #include <OpenMesh/Core/System/omstream.hh>
@@ -181,10 +180,6 @@ class CaptureOpenMeshLog {
   std::streambuf* out_old_;
 };
 
-// OpenMesh's text readers trust the file: an OFF or PLY header promising
-// 10^16 vertices makes them loop for ever on a failed stream, and OFF
-// coordinates that do not parse are left uninitialized. dtx checks the
-// structure first, so OpenMesh only ever sees files it can finish.
 std::vector<std::string> tokens(const std::string& line) {
   std::vector<std::string> t;
   std::size_t i = 0;
@@ -203,7 +198,9 @@ bool parse_count(const std::string& w, std::uint64_t& out) {
   return ec == std::errc() && p == w.data() + w.size();
 }
 
-void check_off(const std::string& path, const ReadOptions& options) {
+// ASCII OFF, parsed here: OpenMesh's reader ignores counts on the keyword
+// line and loops for ever when the counts it reads overpromise.
+TriMesh parse_off(const std::string& path, Diagnostics& diag, const ReadOptions& options) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(path + ": cannot open file");
   std::string line;
@@ -243,6 +240,11 @@ void check_off(const std::string& path, const ReadOptions& options) {
   if (nv > options.max_elements || nf > options.max_elements)
     throw InputError(path + ": " + std::to_string(nv) + " vertices / " + std::to_string(nf) +
                      " faces exceed the limit of " + std::to_string(options.max_elements));
+  TriMesh mesh;
+  mesh.V.resize(Eigen::Index(nv), 3);
+  std::vector<int> tris;
+  std::vector<int> poly;
+  long short_faces = 0;
   for (std::uint64_t v = 0; v < nv; ++v) {
     if (!next(t))
       throw InputError(path + ": file ends after " + std::to_string(v) + " of " + std::to_string(nv) + " vertices");
@@ -253,6 +255,7 @@ void check_off(const std::string& path, const ReadOptions& options) {
       if (ec != std::errc() || !std::isfinite(x))
         bad("vertex " + std::to_string(v) + " has a " + (ec == std::errc() ? "non-finite" : "malformed") +
             " coordinate");
+      mesh.V(Eigen::Index(v), k) = x;
     }
   }
   for (std::uint64_t f = 0; f < nf; ++f) {
@@ -260,14 +263,29 @@ void check_off(const std::string& path, const ReadOptions& options) {
       throw InputError(path + ": file ends after " + std::to_string(f) + " of " + std::to_string(nf) + " faces");
     std::uint64_t k = 0;
     if (!parse_count(t[0], k) || k + 1 > t.size()) bad("face " + std::to_string(f) + " is malformed");
+    poly.clear();
     for (std::uint64_t i = 1; i <= k; ++i) {
       std::uint64_t idx = 0;
       if (!parse_count(t[std::size_t(i)], idx)) bad("face " + std::to_string(f) + " has a malformed index");
       if (idx >= nv)
         bad("face " + std::to_string(f) + " references vertex " + std::to_string(idx) + " (" + std::to_string(nv) +
             " vertices)");
+      poly.push_back(int(idx));
     }
+    if (poly.size() < 3) {
+      ++short_faces;
+      continue;
+    }
+    for (std::size_t i = 1; i + 1 < poly.size(); ++i) tris.insert(tris.end(), {poly[0], poly[i], poly[i + 1]});
+    if (tris.size() / 3 > options.max_elements)
+      throw InputError(path + ": triangle count exceeds the limit of " + std::to_string(options.max_elements));
   }
+  const std::size_t nf3 = tris.size() / 3;
+  if (nf3 == 0) throw InputError(path + ": mesh has no triangles (" + std::to_string(nv) + " vertices)");
+  if (short_faces > 0)
+    diag.warn(path + ": skipped " + std::to_string(short_faces) + " face(s) with fewer than 3 vertices");
+  mesh.F = Eigen::Map<const Eigen::Matrix<int, Eigen::Dynamic, 3, Eigen::RowMajor>>(tris.data(), Eigen::Index(nf3), 3);
+  return mesh;
 }
 
 // OpenMesh's PLY header parser loops forever on some malformed headers
@@ -312,7 +330,8 @@ void check_ply(const std::string& path, const ReadOptions& options) {
     if (k == "end_header") break;
     if (k == "comment" || k == "obj_info") continue;
     if (k == "format") {
-      if (t.size() != 3 || (t[1] != "ascii" && t[1] != "binary_little_endian" && t[1] != "binary_big_endian"))
+      if (t.size() != 3 || t[2] != "1.0" ||
+          (t[1] != "ascii" && t[1] != "binary_little_endian" && t[1] != "binary_big_endian"))
         bad(n, "bad format line");
       format = t[1];
     } else if (k == "element") {
@@ -487,7 +506,7 @@ TriMesh read_static_mesh(const std::string& path, const std::string& ext, Diagno
   if (!fs::is_regular_file(path, ec)) throw InputError(path + ": not a regular file");
 
   if (ext == "obj") return parse_obj(path, diag, options);
-  if (ext == "off") check_off(path, options);
+  if (ext == "off") return parse_off(path, diag, options);
   if (ext == "ply") check_ply(path, options);
   if (ext == "stl") check_stl(path, options);
 
@@ -497,7 +516,6 @@ TriMesh read_static_mesh(const std::string& path, const std::string& ext, Diagno
   {
     std::lock_guard lock(g_openmesh_mutex);
     // Referencing the reader singletons registers them with the IOManager.
-    (void)OpenMesh::IO::OFFReader();
     (void)OpenMesh::IO::PLYReader();
     (void)OpenMesh::IO::STLReader();
     CaptureOpenMeshLog capture;

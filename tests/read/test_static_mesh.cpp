@@ -107,6 +107,14 @@ TEST_CASE("read_mesh: OFF, PLY and STL", "[read][static]") {
   CHECK(m.V.rows() == 4);
   CHECK(m.F.rows() == 3);
   CHECK(m.V(2, 0) == 1.0);
+  CHECK(m.F.row(0) == Eigen::RowVector3i(0, 1, 2));
+  CHECK(m.F.row(1) == Eigen::RowVector3i(0, 2, 3));
+  // Counts on the keyword line, comments, colours after the coordinates (COFF).
+  m = dtx::read_mesh(write_temp("coff.off", "COFF 3 1 0\n# a comment\n0 0 0 255 0 0 255\n1 0 0 0 255 0 255\n"
+                                            "0 1 0 0 0 255 255\n3 2 1 0\n"),
+                     diag);
+  CHECK(m.V.rows() == 3);
+  CHECK(m.F.row(0) == Eigen::RowVector3i(2, 1, 0));
 
   std::string ply =
       "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
