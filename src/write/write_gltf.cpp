@@ -316,7 +316,7 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
   // -- placement of every instance and its stored base attributes
   const std::vector<Eigen::Matrix4d> world = world_transforms(in);
   std::vector<Placed> placed(sm.instances.size());
-  bool any_normals = false;
+  bool any_normals = false, any_tangents = false;
   Eigen::MatrixX3d rest_normals = Eigen::MatrixX3d::Zero(V, 3);
   for (std::size_t i = 0; i < sm.instances.size(); ++i) {
     const Instance& inst = sm.instances[i];
@@ -340,8 +340,10 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
         Eigen::Vector3d n = Nm * p.normal.row(v).transpose().head<3>();
         if (n.norm() > 0) rest_normals.row(inst.first_vertex + v) = n.normalized();
       }
-      if (auto tt = prim.attributes.find("TANGENT"); tt != prim.attributes.end())
+      if (auto tt = prim.attributes.find("TANGENT"); tt != prim.attributes.end()) {
         p.tangent = accessor_values(in, tt->second, file);
+        any_tangents = true;
+      }
     }
   }
 
@@ -351,10 +353,8 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
   auto deltas_of = [&](const Points& shape) {
     TargetDeltas d;
     d.position.setZero(V, 3);
-    if (any_normals) {
-      d.normal.setZero(V, 3);
-      d.tangent.setZero(V, 3);
-    }
+    if (any_normals) d.normal.setZero(V, 3);
+    if (any_tangents) d.tangent.setZero(V, 3);
     std::vector<Eigen::Quaterniond> R;
     if (rotator) R = rotator->rotations(shape);
     for (const Placed& p : placed) {
@@ -430,11 +430,11 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
       }
       if (any_normals) {
         t.normal.setZero(V, 3);
+        for (Index f = 0; f < F; ++f) t.normal += M(f, j) * deltas[f].normal;
+      }
+      if (any_tangents) {
         t.tangent.setZero(V, 3);
-        for (Index f = 0; f < F; ++f) {
-          t.normal += M(f, j) * deltas[f].normal;
-          t.tangent += M(f, j) * deltas[f].tangent;
-        }
+        for (Index f = 0; f < F; ++f) t.tangent += M(f, j) * deltas[f].tangent;
       }
     }
     deltas = std::move(out);
