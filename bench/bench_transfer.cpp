@@ -1,6 +1,7 @@
 // Deformation transfer engine benchmark (a program, not a test).
 //
 //   bench_transfer [LEVEL...] [--frames N] [--threads N] [--blas-threads N]
+//                  [--solve-blas-threads N] [--block N]
 //
 // Target: the camel (DTX_SHARED_DATA/sumner/camel-reference.obj) Loop-
 // subdivided LEVEL times (default levels: 0 2), self-transfer with the
@@ -150,6 +151,7 @@ int main(int argc, char** argv) {
     if (a == "--frames" && i + 1 < argc) frames = std::atoi(argv[++i]);
     else if (a == "--threads" && i + 1 < argc) options.threads = std::atoi(argv[++i]);
     else if (a == "--blas-threads" && i + 1 < argc) options.blas_threads = std::atoi(argv[++i]);
+    else if (a == "--solve-blas-threads" && i + 1 < argc) options.solve_blas_threads = std::atoi(argv[++i]);
     else if (a == "--block" && i + 1 < argc) options.block_frames = std::atoi(argv[++i]);
     else levels.push_back(std::atoi(a.c_str()));
   }
@@ -159,8 +161,9 @@ int main(int argc, char** argv) {
     dtx::Diagnostics diag;
     const double t0 = now();
     const dtx::TriMesh camel = dtx::read_mesh(std::string(DTX_SHARED_DATA) + "/sumner/camel-reference.obj", diag);
-    std::printf("camel-reference.obj read in %.3f s; block_frames %d, threads %d (0 = all), blas_threads %d (0 = OpenBLAS default)\n",
-                now() - t0, options.block_frames, options.threads, options.blas_threads);
+    std::printf("camel-reference.obj read in %.3f s; block_frames %d, threads %d (0 = all), blas_threads %d, "
+                "solve_blas_threads %d (0 = OpenBLAS default)\n",
+                now() - t0, options.block_frames, options.threads, options.blas_threads, options.solve_blas_threads);
     for (int level : levels) run_level(camel, level, frames, options);
   } catch (const dtx::Error& e) {
     std::fprintf(stderr, "error: %s\n", e.what());

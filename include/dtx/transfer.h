@@ -41,8 +41,13 @@ struct TransferOptions {
   //! Threads for right-hand-side assembly (parallel over frames); 0 = all
   //! hardware threads. OpenBLAS is never running while these do.
   int threads = 0;
-  //! Threads OpenBLAS may use inside CHOLMOD; 0 leaves OpenBLAS's setting.
+  //! OpenBLAS threads during the factorization; 0 leaves OpenBLAS's setting.
   int blas_threads = 0;
+  //! OpenBLAS threads during back-substitutions (restored afterwards); 0
+  //! leaves OpenBLAS's setting. The supernodal solves are made of small BLAS
+  //! calls, where OpenBLAS threads spin and compete with the assembly
+  //! threads: 1 was 1.3-2.5x faster than 2 on the 2-core machine.
+  int solve_blas_threads = 1;
   //! Linear map taking source displacements to target displacements (used
   //! for anchoring translations and pins). Unset: scale * rotation of the
   //! Umeyama similarity fitted to paired rest triangle centroids.

@@ -91,12 +91,31 @@ void check_mesh(const TriMesh& mesh, const char* which) {
                          " vertices)");
 }
 
-void set_blas_threads(int n) {
-  using SetFn = void (*)(int);
-  // OpenBLAS is reached through CHOLMOD's BLAS; look the setter up at run
-  // time so another BLAS (without it) still links and runs.
-  if (auto fn = reinterpret_cast<SetFn>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) fn(n);
-}
+// Sets OpenBLAS's thread count for a scope and restores it after. OpenBLAS
+// is reached through CHOLMOD's BLAS; its functions are looked up at run time
+// so that another BLAS (without them) still links and runs.
+class BlasThreads {
+ public:
+  explicit BlasThreads(int n) {
+    using SetFn = void (*)(int);
+    using GetFn = int (*)();
+    set_ = reinterpret_cast<SetFn>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"));
+    auto get = reinterpret_cast<GetFn>(dlsym(RTLD_DEFAULT, "openblas_get_num_threads"));
+    if (n <= 0 || !set_ || !get) return;
+    previous_ = get();
+    if (previous_ != n) set_(n);
+    else previous_ = 0;
+  }
+  ~BlasThreads() {
+    if (previous_ > 0) set_(previous_);
+  }
+  BlasThreads(const BlasThreads&) = delete;
+  BlasThreads& operator=(const BlasThreads&) = delete;
+
+ private:
+  void (*set_)(int) = nullptr;
+  int previous_ = 0;
+};
 
 template <typename Fn>
 void parallel_for(int count, int threads, Fn&& fn) {
@@ -472,7 +491,7 @@ void DeformationTransfer::Impl::build(const Correspondence& correspondence, Diag
 
   if (nf == 0) return;
   const auto t1 = Clock::now();
-  if (options.blas_threads > 0) set_blas_threads(options.blas_threads);
+  const BlasThreads blas(options.blas_threads);
   llt.compute(K_ff);
   if (llt.info() != Eigen::Success)
     throw SolverError("DeformationTransfer: CHOLMOD factorization of the " + std::to_string(nf) + "x" +
@@ -630,6 +649,7 @@ std::vector<Points> DeformationTransfer::solve(const std::vector<Points>& source
       throw InputError("DeformationTransfer::solve: frame " + std::to_string(i) + " has non-finite positions");
   }
   std::lock_guard lock(impl_->solve_mutex);
+  const BlasThreads blas(m.options.solve_blas_threads);
   const int total = static_cast<int>(source_frames.size());
   const int threads = m.options.threads > 0 ? m.options.threads
                                             : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
