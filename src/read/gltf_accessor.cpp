@@ -140,11 +140,10 @@ const tinygltf::Accessor& AccessorReader::accessor(int index, const std::string&
   return model_.accessors[std::size_t(index)];
 }
 
-void AccessorReader::read_elements(int buffer_view, std::size_t byte_offset, std::size_t count, int type,
-                                   int component_type, bool normalized, bool allow_stride,
-                                   const std::string& what, const std::string& label, double* out) const {
+AccessorReader::Span AccessorReader::locate(int buffer_view, std::size_t byte_offset, std::size_t count, int type,
+                                            int component_type, bool allow_stride, const std::string& what,
+                                            const std::string& label) const {
   const int cs = gltf_component_size(component_type);
-  const int n = gltf_type_components(type);
   if (buffer_view < 0 || std::size_t(buffer_view) >= model_.bufferViews.size())
     fail(what, label + " buffer view " + std::to_string(buffer_view) + " does not exist (" +
                    std::to_string(model_.bufferViews.size()) + " buffer views)");
@@ -157,30 +156,43 @@ void AccessorReader::read_elements(int buffer_view, std::size_t byte_offset, std
     fail(what, "buffer view " + std::to_string(buffer_view) + " (offset " + std::to_string(bv.byteOffset) +
                    ", " + std::to_string(bv.byteLength) + " bytes) exceeds buffer " +
                    std::to_string(bv.buffer) + " (" + std::to_string(buffer.data.size()) + " bytes)");
+  Span span;
   const ElementLayout layout = element_layout(type, cs);
-  std::size_t stride = layout.size;
+  span.stride = layout.size;
   if (allow_stride && bv.byteStride != 0) {
     if (bv.byteStride < layout.size)
       fail(what, label + " byte stride " + std::to_string(bv.byteStride) + " of buffer view " +
                      std::to_string(buffer_view) + " is smaller than its element (" +
                      std::to_string(layout.size) + " bytes)");
-    stride = bv.byteStride;
+    span.stride = bv.byteStride;
   }
-  if (count == 0) return;
-  const u128 needed = u128(byte_offset) + u128(count - 1) * stride + layout.size;
-  if (needed > bv.byteLength)
-    fail(what, label + " count " + std::to_string(count) + " exceeds its buffer view " +
-                   std::to_string(buffer_view) + " (" + std::to_string(bv.byteLength) + " bytes, offset " +
-                   std::to_string(byte_offset) + ", stride " + std::to_string(stride) + ")");
-  const unsigned char* base = buffer.data.data() + bv.byteOffset + byte_offset;
-  for (std::size_t i = 0; i < count; ++i) {
-    const unsigned char* e = base + i * stride;
+  if (count > 0) {
+    const u128 needed = u128(byte_offset) + u128(count - 1) * span.stride + layout.size;
+    if (needed > bv.byteLength)
+      fail(what, label + " count " + std::to_string(count) + " exceeds its buffer view " +
+                     std::to_string(buffer_view) + " (" + std::to_string(bv.byteLength) + " bytes, offset " +
+                     std::to_string(byte_offset) + ", stride " + std::to_string(span.stride) + ")");
+  } else if (byte_offset > bv.byteLength) {
+    fail(what, label + " byte offset " + std::to_string(byte_offset) + " is past its buffer view");
+  }
+  span.base = buffer.data.data() + bv.byteOffset + byte_offset;
+  span.count = count;
+  span.type = type;
+  span.component_type = component_type;
+  return span;
+}
+
+void AccessorReader::decode(const Span& span, bool normalized, double* out) const {
+  const int cs = gltf_component_size(span.component_type);
+  const int n = gltf_type_components(span.type);
+  const ElementLayout layout = element_layout(span.type, cs);
+  for (std::size_t i = 0; i < span.count; ++i) {
+    const unsigned char* e = span.base + i * span.stride;
     double* row = out + i * std::size_t(n);
     for (int c = 0; c < layout.columns; ++c)
       for (int r = 0; r < layout.rows; ++r)
-        row[c * layout.rows + r] =
-            component_value(e + std::size_t(c) * layout.column_stride + std::size_t(r * cs), component_type,
-                            normalized);
+        row[c * layout.rows + r] = component_value(e + std::size_t(c) * layout.column_stride + std::size_t(r * cs),
+                                                   span.component_type, normalized);
   }
 }
 
@@ -195,16 +207,13 @@ AccessorData AccessorReader::read(int index, const std::string& what) const {
     fail(what, label + " count " + std::to_string(a.count) + " exceeds the limit of " +
                    std::to_string(options_.max_elements) + " elements");
 
-  AccessorData data;
-  data.count = a.count;
-  data.components = n;
-  data.values.assign(a.count * std::size_t(n), 0.0);  // no buffer view: zeros (then sparse)
+  // Every byte range is checked before anything is allocated.
+  Span base;
   if (a.bufferView >= 0)
-    read_elements(a.bufferView, a.byteOffset, a.count, a.type, a.componentType, a.normalized, true, what, label,
-                  data.values.data());
+    base = locate(a.bufferView, a.byteOffset, a.count, a.type, a.componentType, true, what, label);
   else if (a.byteOffset != 0)
     fail(what, label + " has a byte offset but no buffer view");
-
+  Span sparse_indices, sparse_values;
   if (a.sparse.isSparse) {
     const auto& s = a.sparse;
     if (s.count <= 0 || std::size_t(s.count) > a.count)
@@ -214,12 +223,23 @@ AccessorData AccessorReader::read(int index, const std::string& what) const {
         ict != TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT)
       fail(what, label + " sparse indices have invalid component type " + component_name(ict));
     if (s.indices.byteOffset < 0 || s.values.byteOffset < 0) fail(what, label + " sparse byte offset is negative");
-    const std::size_t k = std::size_t(s.count);
+    sparse_indices = locate(s.indices.bufferView, std::size_t(s.indices.byteOffset), std::size_t(s.count),
+                            TINYGLTF_TYPE_SCALAR, ict, false, what, label + " sparse indices");
+    sparse_values = locate(s.values.bufferView, std::size_t(s.values.byteOffset), std::size_t(s.count), a.type,
+                           a.componentType, false, what, label + " sparse values");
+  }
+
+  AccessorData data;
+  data.count = a.count;
+  data.components = n;
+  data.values.assign(a.count * std::size_t(n), 0.0);  // no buffer view: zeros (then sparse)
+  if (a.bufferView >= 0) decode(base, a.normalized, data.values.data());
+
+  if (a.sparse.isSparse) {
+    const std::size_t k = std::size_t(a.sparse.count);
     std::vector<double> idx(k), val(k * std::size_t(n));
-    read_elements(s.indices.bufferView, std::size_t(s.indices.byteOffset), k, TINYGLTF_TYPE_SCALAR, ict, false,
-                  false, what, label + " sparse indices", idx.data());
-    read_elements(s.values.bufferView, std::size_t(s.values.byteOffset), k, a.type, a.componentType, a.normalized,
-                  false, what, label + " sparse values", val.data());
+    decode(sparse_indices, false, idx.data());
+    decode(sparse_values, a.normalized, val.data());
     for (std::size_t j = 0; j < k; ++j) {
       if (idx[j] >= double(a.count))
         fail(what, label + " sparse index " + std::to_string(std::uint64_t(idx[j])) + " is out of range (count " +

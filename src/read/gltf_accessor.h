@@ -49,12 +49,19 @@ class AccessorReader {
   [[noreturn]] void fail(const std::string& what, const std::string& problem) const;
 
  private:
-  //! Reads `count` elements of `components` values from a buffer view into
-  //! out (row-major), checking the range; elements of a matrix type honour
+  //! A checked byte range of `count` elements in a buffer view.
+  struct Span {
+    const unsigned char* base = nullptr;
+    std::size_t count = 0, stride = 0;
+    int type = 0, component_type = 0;
+  };
+  //! Checks that `count` elements at byte_offset fit the buffer view (and the
+  //! view its buffer), honouring byteStride when allowed; throws otherwise.
+  Span locate(int buffer_view, std::size_t byte_offset, std::size_t count, int type, int component_type,
+              bool allow_stride, const std::string& what, const std::string& label) const;
+  //! Decodes a located span into out (row-major); matrix elements honour
   //! glTF's 4-byte column alignment.
-  void read_elements(int buffer_view, std::size_t byte_offset, std::size_t count, int type,
-                     int component_type, bool normalized, bool allow_stride, const std::string& what,
-                     const std::string& label, double* out) const;
+  void decode(const Span& span, bool normalized, double* out) const;
 
   const tinygltf::Model& model_;
   std::string file_;
