@@ -171,6 +171,28 @@ std::size_t check_base64_uri(const std::string& path, const std::string& what, c
   return n * 3 / 4;
 }
 
+// nlohmann (ours and tinygltf's copy) recurses per nesting level when
+// dumping and destroying; a hostile "[[[[..." must not overflow the stack.
+void check_json_depth(const std::string& path, const std::string& text) {
+  constexpr int kMaxDepth = 256;
+  int depth = 0;
+  bool in_string = false;
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const char c = text[i];
+    if (in_string) {
+      if (c == '\\') ++i;
+      else if (c == '"') in_string = false;
+    } else if (c == '"') {
+      in_string = true;
+    } else if (c == '[' || c == '{') {
+      if (++depth > kMaxDepth)
+        throw InputError(path + ": JSON nested deeper than " + std::to_string(kMaxDepth) + " levels");
+    } else if (c == ']' || c == '}') {
+      --depth;
+    }
+  }
+}
+
 std::uint64_t get_uint(const std::string& path, const json& o, const char* key, const std::string& what,
                        bool required, std::uint64_t fallback = 0) {
   auto it = o.find(key);
@@ -261,6 +283,7 @@ LoadedGltf load_gltf(const std::string& path, Diagnostics& diag, const ReadOptio
     if (parts.json.empty()) throw InputError(path + ": empty file");
   }
 
+  check_json_depth(path, parts.json);
   json root;
   try {
     root = json::parse(parts.json);

@@ -329,6 +329,9 @@ TEST_CASE("gltf malformed: invalid JSON and not glTF", "[read][gltf][malformed]"
   require_throws_with<dtx::InputError>([&] { read(p1, diag); }, "invalid.gltf: invalid JSON");
   const std::string p2 = dtx_test::write_text("noasset.gltf", "{\"meshes\": []}");
   require_throws_with<dtx::InputError>([&] { read(p2, diag); }, "noasset.gltf: not a glTF file");
+  const std::string deep = dtx_test::write_text("deep.gltf", "{\"asset\": {\"version\": \"2.0\"}, \"extras\": " +
+                                                             std::string(100000, '[') + std::string(100000, ']') + "}");
+  require_throws_with<dtx::InputError>([&] { read(deep, diag); }, "deep.gltf: JSON nested deeper than 256 levels");
   const std::string p3 = dtx_test::write_text("v1.gltf", "{\"asset\": {\"version\": \"1.0\"}}");
   require_throws_with<dtx::UnsupportedError>([&] { read(p3, diag); }, "v1.gltf: glTF version 1.0");
   require_throws_with<dtx::InputError>([&] { read(dtx_test::temp_dir() + "/absent.glb", diag); }, "absent.glb: file not found");
