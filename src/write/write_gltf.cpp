@@ -684,14 +684,12 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
   {
     std::vector<int> remap(out.skins.size(), -1);
     std::vector<tinygltf::Skin> kept;
-    std::vector<int> source_of;
     for (std::size_t s = 0; s < out.skins.size(); ++s) {
       bool used = false;
       for (const auto& n : out.nodes) used = used || n.skin == int(s);
       if (!used) continue;
       remap[s] = int(kept.size());
       kept.push_back(out.skins[s]);
-      source_of.push_back(int(s));
     }
     for (auto& n : out.nodes)
       if (n.skin >= 0) n.skin = remap[n.skin];
