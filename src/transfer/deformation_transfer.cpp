@@ -250,7 +250,7 @@ void DeformationTransfer::Impl::build(const Correspondence& correspondence, Diag
     if (target_ok[pr.target] && source_good) ++count[pr.target];
   }
   {
-    std::vector<char> seen(static_cast<std::size_t>(fs), 0), seen_t(static_cast<std::size_t>(ft), 0);
+    std::vector<char> seen(static_cast<std::size_t>(fs), 0);
     for (const auto& pr : correspondence) {
       if (!seen[pr.source] && source_ok[pr.source] == 0) ++stats.degenerate_source_triangles;
       seen[pr.source] = 1;
@@ -287,9 +287,10 @@ void DeformationTransfer::Impl::build(const Correspondence& correspondence, Diag
   // Reduced eq. 5: for each energy triangle D = [-(g1+g2); g1; g2] with
   // G = [w1'; w2'] P, P = I - w3 w3'/|w3|^2, w_i the rows of W = V^-1.
   energy_D.resize(static_cast<std::size_t>(ne));
+  const RowPoints target_rows = target_rest;
   for (int e = 0; e < ne; ++e) {
     const int t = energy_tri[e];
-    const Eigen::Matrix3d W = triangle_frame(RowPoints(target_rest(target_F.row(t), Eigen::all)), 0, 1, 2).inverse();
+    const Eigen::Matrix3d W = triangle_frame(target_rows, target_F(t, 0), target_F(t, 1), target_F(t, 2)).inverse();
     const Eigen::RowVector3d w3 = W.row(2);
     const Eigen::Matrix3d P = Eigen::Matrix3d::Identity() - w3.transpose() * w3 / w3.squaredNorm();
     const Eigen::RowVector3d g1 = W.row(0) * P, g2 = W.row(1) * P;
