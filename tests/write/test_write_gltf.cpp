@@ -109,8 +109,42 @@ OutputContent own_targets(const Loaded& l) {
   return c;
 }
 
+// write -> read: dtx's own reader and sampler play the written clips back
+// onto the frames (instances matched through the output node indices).
+void check_frames_with_dtx(const std::string& file, const Loaded& l, const OutputContent& content,
+                           const WriteStats& stats, double tolerance) {
+  Diagnostics d;
+  const Asset back = read_asset(file, d);
+  const SceneMesh scene = scene_mesh(back);
+  REQUIRE(back.animations.size() == content.clips.size());
+  std::vector<int> all(back.animations.size());
+  for (std::size_t a = 0; a < all.size(); ++a) all[a] = int(a);
+  const std::vector<Clip> clips = sample_animations(back, scene, all, {}, d);
+  REQUIRE(clips.size() == content.clips.size());
+  for (std::size_t a = 0; a < clips.size(); ++a) {
+    REQUIRE(clips[a].times.size() == content.clips[a].times.size());
+    double worst = 0;
+    for (std::size_t f = 0; f < clips[a].frames.size(); ++f)
+      for (std::size_t i = 0; i < l.scene.instances.size(); ++i) {
+        const Instance& want = l.scene.instances[i];
+        const Instance* got = nullptr;
+        for (const Instance& in : scene.instances)
+          if (in.node == stats.instance_nodes[i] && in.primitive == want.primitive) got = &in;
+        REQUIRE(got);
+        REQUIRE(got->vertex_count == want.vertex_count);
+        worst = std::max(worst, (clips[a].frames[f].middleRows(got->first_vertex, got->vertex_count) -
+                                 content.clips[a].frames[f].middleRows(want.first_vertex, want.vertex_count))
+                                    .cwiseAbs()
+                                    .maxCoeff());
+      }
+    INFO(file << " clip " << content.clips[a].name << " read back by dtx");
+    CHECK(worst <= tolerance);
+  }
+}
+
 void check_frames_with_three(const std::string& file, const Loaded& l, const OutputContent& content,
                              const WriteStats& stats, double tolerance) {
+  check_frames_with_dtx(file, l, content, stats, tolerance);
   for (std::size_t a = 0; a < content.clips.size(); ++a) {
     const OutputClip& clip = content.clips[a];
     std::vector<std::size_t> picks = {0, clip.times.size() / 3, clip.times.size() / 2, clip.times.size() - 1};
