@@ -121,7 +121,8 @@ class DeformationTransfer {
   //! One frame.
   Points solve(const Points& source_frame) const;
 
-  //! Counts and timings; the solve timings are updated by solve().
+  //! Counts and timings; the solve timings are updated by solve(), so read
+  //! them when no solve() is running on another thread.
   const TransferStats& stats() const;
 
  private:
