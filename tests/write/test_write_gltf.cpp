@@ -328,6 +328,15 @@ TEST_CASE("Sparse targets: a target moving a few vertices is sparse and smaller"
     if (V(v, 1) > top - 0.1 * d) head(v, 0) += 0.01 * d;
   content.targets.push_back({"head", head});
   content.targets.push_back({"none", V});
+  Animation anim;
+  anim.name = "nod";
+  Channel ch;
+  ch.path = AnimPath::Weights;
+  ch.input = {0.0, 1.0};
+  ch.output.resize(2, 2);
+  ch.output << 1.0, 0.0, 0.0, 1.0;
+  anim.channels.push_back(ch);
+  content.animations.push_back(anim);
   WriteOptions opt;
   opt.mode = WriteOptions::Mode::Targets;
   const std::string file = test::out_dir() + "/cesium_sparse_targets.glb";
@@ -348,6 +357,11 @@ TEST_CASE("Sparse targets: a target moving a few vertices is sparse and smaller"
   REQUIRE(p.targets.size() == 2);
   CHECK((p.targets[0].position - (head - V)).cwiseAbs().maxCoeff() <= 1e-6 * d);
   CHECK(p.targets[1].position.cwiseAbs().maxCoeff() == 0.0);
+  // three.js reads the sparse and the data-less accessors
+  const nlohmann::json check = test::morph_check(file, 0, {0.0, 0.5, 1.0});
+  CHECK(worst_distance(check, 0, l.scene, sparse, head) <= 1e-5 * d);
+  CHECK(worst_distance(check, 1, l.scene, sparse, Points(0.5 * (head + V))) <= 1e-5 * d);
+  CHECK(worst_distance(check, 2, l.scene, sparse, V) <= 1e-5 * d);
 }
 
 TEST_CASE("CesiumMan: a skinned walk as frames, bind-pose mesh without the skin", "[write][gltf][skin]") {
