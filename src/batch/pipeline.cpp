@@ -114,6 +114,7 @@ struct Frames {
   std::vector<std::string> target_names;     // targets mode
   std::vector<Points> target_poses;          // targets mode: source poses, then transferred
   std::vector<Animation> weight_animations;  // targets mode: the source's weights clips
+  std::vector<double> default_weights;       // targets mode: the source mesh's mesh.weights
   bool targets_mode = false;
 };
 
@@ -181,6 +182,7 @@ Frames gather_frames(const RetargetSettings& s, const Side& src, Diagnostics& di
         if (c.path == AnimPath::Weights && c.node >= 0 && a.nodes[c.node].mesh == mesh) an.channels.push_back(c);
       if (!an.channels.empty()) fr.weight_animations.push_back(std::move(an));
     }
+    fr.default_weights = a.meshes[mesh].weights;
     report.counts["morph_targets"] = static_cast<double>(n);
     return fr;
   }
@@ -358,6 +360,7 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
     for (std::size_t k = 0; k < fr.target_poses.size(); ++k)
       content.targets.push_back(OutputTarget{fr.target_names[k], std::move(fr.target_poses[k])});
     content.animations = std::move(fr.weight_animations);
+    content.default_weights = std::move(fr.default_weights);
   } else {
     content.clips = std::move(fr.clips);
   }
@@ -365,6 +368,12 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
   report.outputs.push_back(s.output);
   report.counts["output_bytes"] = static_cast<double>(ws.bytes);
   report.counts["morph_targets_written"] = static_cast<double>(ws.morph_targets);
+  report.counts["sparse_accessors"] = ws.sparse_accessors;
+  if (s.max_error > 0) {
+    report.counts["basis_size"] = ws.basis_size;
+    report.counts["basis_error"] = ws.basis_error;
+    report.counts["bytes_saved"] = static_cast<double>(ws.bytes_saved);
+  }
   report.time("write", sw.lap());
   return report;
 }
