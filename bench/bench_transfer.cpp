@@ -137,6 +137,19 @@ void run_level(const dtx::TriMesh& camel, int level, int frames, const dtx::Tran
                 1e3 * (s.rhs_seconds - before.rhs_seconds) / n, 1e3 * (s.backsub_seconds - before.backsub_seconds) / n,
                 1e3 * (s.finish_seconds - before.finish_seconds) / n, 1e3 * cpu / n);
   }
+  {
+    // Streaming: the same output buffers reused call after call.
+    std::vector<dtx::Points> in, out;
+    for (int i = 0; i < 10; ++i) in.push_back(synthetic_frame(mesh.V, i));
+    dt.solve(in, out);
+    const int calls = std::max(1, frames / 10);
+    t0 = now();
+    const double c1 = cpu_seconds();
+    for (int r = 0; r < calls; ++r) dt.solve(in, out);
+    const double t = now() - t0, cpu = cpu_seconds() - c1;
+    std::printf("  solve %d x 10 frames into reused outputs: %8.2f ms/frame, CPU %.2f ms/frame\n", calls,
+                1e3 * t / (10.0 * calls), 1e3 * cpu / (10.0 * calls));
+  }
   std::printf("  peak RSS %.2f GiB\n", peak_rss_gib());
 }
 

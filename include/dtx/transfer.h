@@ -118,6 +118,10 @@ class DeformationTransfer {
   //! \param diag  progress ("transfer", frames done, total) and interrupt checks; may be null
   //! \throw InputError (wrong row count, non-finite positions), SolverError, InterruptedError
   std::vector<Points> solve(const std::vector<Points>& source_frames, Diagnostics* diag = nullptr) const;
+  //! Same, into \p out (resized to the frame count); entries that already
+  //! are #V_target by 3 are overwritten in place, so a caller streaming
+  //! blocks of frames avoids reallocating (and first-touching) its outputs.
+  void solve(const std::vector<Points>& source_frames, std::vector<Points>& out, Diagnostics* diag = nullptr) const;
   //! One frame.
   Points solve(const Points& source_frame) const;
 

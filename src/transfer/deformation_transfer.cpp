@@ -201,8 +201,8 @@ struct DeformationTransfer::Impl {
   void build(const Correspondence& correspondence, Diagnostics* diag);
   void assemble_rhs(const Points& frame, RowPoints& X, RowPoints& acc, double* B, Eigen::Index ldb,
                     Eigen::MatrixX3d& piece_delta, Eigen::Vector3d& global_delta) const;
-  Points finish(const Points& frame, const double* X, Eigen::Index ldx, const Eigen::MatrixX3d& piece_delta,
-                const Eigen::Vector3d& global_delta, RowPoints& U) const;
+  void finish(const Points& frame, const double* X, Eigen::Index ldx, const Eigen::MatrixX3d& piece_delta,
+              const Eigen::Vector3d& global_delta, RowPoints& U, Points& out) const;
 };
 
 void DeformationTransfer::Impl::build(const Correspondence& correspondence, Diagnostics* diag) {
@@ -547,9 +547,9 @@ void DeformationTransfer::Impl::assemble_rhs(const Points& frame, RowPoints& X, 
   }
 }
 
-Points DeformationTransfer::Impl::finish(const Points& frame, const double* X, Eigen::Index ldx,
+void DeformationTransfer::Impl::finish(const Points& frame, const double* X, Eigen::Index ldx,
                                          const Eigen::MatrixX3d& piece_delta, const Eigen::Vector3d& global_delta,
-                                         RowPoints& U) const {
+                                         RowPoints& U, Points& out) const {
   const int nt = static_cast<int>(target_rest.rows());
   U.resize(nt, 3);
   double* u = U.data();
@@ -599,12 +599,11 @@ Points DeformationTransfer::Impl::finish(const Points& frame, const double* X, E
     for (const auto& [tv, sv] : loose_pins)
       U.row(tv) = (L * (frame.row(sv) - source_rest_rows.row(sv)).transpose()).transpose();
   }
-  Points out(nt, 3);
+  out.resize(nt, 3);  // no reallocation where the caller's buffer already has this shape
   const double* rest = target_rest.data();
   double* o = out.data();
   for (int k = 0; k < 3; ++k)
     for (int v = 0; v < nt; ++v) o[k * nt + v] = rest[k * nt + v] + u[3 * v + k];
-  return out;
 }
 
 DeformationTransfer::DeformationTransfer(const TriMesh& source_rest, const TriMesh& target_rest,
@@ -640,6 +639,15 @@ Points DeformationTransfer::solve(const Points& source_frame) const {
 }
 
 std::vector<Points> DeformationTransfer::solve(const std::vector<Points>& source_frames, Diagnostics* diag) const {
+  std::vector<Points> out;
+  solve(source_frames, out, diag);
+  return out;
+}
+
+void DeformationTransfer::solve(const std::vector<Points>& source_frames, std::vector<Points>& out,
+                                Diagnostics* diag) const {
+  if (&out == &source_frames)
+    throw UsageError("DeformationTransfer::solve: the output vector must not be the input frames");
   const Impl& m = *impl_;
   for (std::size_t i = 0; i < source_frames.size(); ++i) {
     if (source_frames[i].rows() != m.source_rest.rows())
@@ -655,11 +663,11 @@ std::vector<Points> DeformationTransfer::solve(const std::vector<Points>& source
   const int threads = m.options.threads > 0 ? m.options.threads
                                             : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   const Eigen::Index nf = m.stats.unknowns;
-  // B, CHOLMOD's solution and the copy Eigen makes of it each take this much per frame.
+  // B, CHOLMOD's solution and its workspace each take this much per frame.
   const std::size_t frame_bytes = std::max<std::size_t>(1, std::size_t(nf) * 3 * sizeof(double));
   const int block = static_cast<int>(std::clamp<std::size_t>(m.options.max_block_bytes / frame_bytes, 1,
                                                               std::size_t(m.options.block_frames)));
-  std::vector<Points> out(source_frames.size());
+  out.resize(source_frames.size());
   Impl& w = *impl_;
   cholmod_common& cm = w.llt.cholmod();
   const int workers = std::min(threads, block);
@@ -706,8 +714,8 @@ std::vector<Points> DeformationTransfer::solve(const std::vector<Points>& source
     w.stats.backsub_seconds += std::chrono::duration<double>(t2 - t1).count();
     parallel_for(workers, workers, [&](int k) {
       for (int j = k * count / workers; j < (k + 1) * count / workers; ++j)
-        out[first + j] =
-            m.finish(source_frames[first + j], X ? X + 3 * j * ldx : nullptr, ldx, piece_delta[j], global_delta[j], scratch_acc[k]);
+        m.finish(source_frames[first + j], X ? X + 3 * j * ldx : nullptr, ldx, piece_delta[j], global_delta[j],
+                 scratch_acc[k], out[first + j]);
     });
     for (int j = 0; j < count; ++j)
       if (!out[first + j].allFinite())
@@ -717,7 +725,6 @@ std::vector<Points> DeformationTransfer::solve(const std::vector<Points>& source
     w.stats.frames_solved += count;
     if (diag) diag->progress("transfer", first + count, total);
   }
-  return out;
 }
 
 }  // namespace dtx

@@ -179,6 +179,12 @@ TEST_CASE("a reused factorization equals a fresh solve", "[transfer]") {
   const Points a_again = dt.solve(f1);
   const Points fresh = DeformationTransfer(mesh, mesh, pairs).solve(f1);
   CHECK((a - a_again).cwiseAbs().maxCoeff() == 0.0);
+  std::vector<Points> reused = {Points::Zero(mesh.V.rows(), 3), Points()};
+  const double* storage = reused[0].data();
+  dt.solve({f1, f2}, reused);
+  CHECK(reused[0].data() == storage);  // written in place
+  CHECK((reused[0] - a).cwiseAbs().maxCoeff() <= 1e-14);  // a block of 2 frames vs single-frame solves
+  CHECK((reused[1] - b).cwiseAbs().maxCoeff() <= 1e-14);
   CHECK((a - fresh).cwiseAbs().maxCoeff() <= 1e-14);
   CHECK(max_row_distance(a, b) > 0.01);
 }
