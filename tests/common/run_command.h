@@ -2,6 +2,7 @@
 // Runs a shell command for CLI tests, capturing stdout, stderr and the exit code.
 
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <array>
 #include <cstdio>
@@ -41,7 +42,11 @@ inline CommandResult run(const std::string& command) {
   return r;
 }
 
-inline std::string quote(const std::string& s) { return "'" + s + "'"; }
+inline std::string quote(const std::string& s) {
+  std::string out = "'";
+  for (char c : s) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return out + "'";
+}
 
 //! The dtx executable, quoted.
 inline std::string dtx_exe() { return quote(DTX_EXE); }

@@ -11,29 +11,19 @@
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
 
+#include "common/run_command.h"
+
 namespace dtx::test {
 
-struct CommandResult {
+// Node checks with stdout and stderr together (for failure messages).
+struct NodeResult {
   int status = -1;
   std::string output;
 };
 
-inline CommandResult run_command(const std::string& cmd) {
-  CommandResult r;
-  FILE* p = ::popen((cmd + " 2>&1").c_str(), "r");
-  if (!p) return r;
-  std::array<char, 65536> buf;
-  std::size_t n;
-  while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) r.output.append(buf.data(), n);
-  int st = ::pclose(p);
-  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
-}
-
-inline std::string quote(const std::string& s) {
-  std::string out = "'";
-  for (char c : s) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return out + "'";
+inline NodeResult run_command(const std::string& cmd) {
+  const CommandResult r = run(cmd);
+  return {r.code, r.out + r.err};
 }
 
 //! Fails the test clearly when node or the tests/js packages are missing.
@@ -52,7 +42,7 @@ inline void require_node() {
 //! Runs the Khronos validator; requires zero errors and zero warnings.
 inline void require_valid(const std::string& file) {
   require_node();
-  const CommandResult r =
+  const NodeResult r =
       run_command("node " + quote(std::string(DTX_SOURCE_DIR) + "/tests/js/validate.mjs") + " " + quote(file));
   INFO(r.output);
   REQUIRE(r.status == 0);
@@ -68,7 +58,7 @@ inline nlohmann::json morph_check(const std::string& file, int animation, const 
     std::snprintf(b, sizeof b, " %.17g", t);
     cmd += b;
   }
-  const CommandResult r = run_command(cmd);
+  const NodeResult r = run_command(cmd);
   INFO(r.output.substr(0, 4000));
   REQUIRE(r.status == 0);
   const auto brace = r.output.find('{');
