@@ -19,13 +19,19 @@ struct ReadOptions {
   std::size_t max_elements = 50'000'000;
 };
 
-//! Reads any supported file, chosen by extension (case-insensitive).
-//! \throw InputError (malformed/unreadable), UnsupportedError (feature or format)
+//! Reads any supported file, chosen by extension (case-insensitive): .gltf,
+//! .glb, .obj, .ply, .off, .stl. glTF keeps its scene graph, skins and
+//! animations, with Draco/quantized/sparse data decoded, and the normalized
+//! document for the writer (Asset::document); a static mesh becomes one node,
+//! one mesh, one primitive, with no document. Safe to call from several
+//! threads. See docs/reading.md for what is supported and refused.
+//! \throw InputError (malformed/unreadable; the message starts with the path),
+//!        UnsupportedError (format, glTF version or required extension)
 Asset read_asset(const std::string& path, Diagnostics& diag, const ReadOptions& options = {});
 
 //! Reads a static mesh file (OBJ/PLY/OFF/STL) as stored: vertices in file
 //! order (none added, none merged), polygons fan-triangulated.
-//! \throw InputError, UnsupportedError
+//! \throw InputError, UnsupportedError (also for .gltf/.glb: use read_asset)
 TriMesh read_mesh(const std::string& path, Diagnostics& diag, const ReadOptions& options = {});
 
 }  // namespace dtx
