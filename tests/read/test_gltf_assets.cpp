@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <thread>
 
 #include "dtx/error.h"
 #include "dtx/read.h"
@@ -274,4 +275,33 @@ TEST_CASE("gltf: every file in the shared data reads", "[read][gltf]") {
     ++files;
   }
   CHECK(files == 20);  // 12 Sumner OBJs and 8 glTF/GLB files, each checked in detail above
+}
+
+TEST_CASE("read: concurrent reads give the same results as sequential ones", "[read][threads]") {
+  const std::vector<std::string> files = {gltf("CesiumMan/CesiumMan_draco.glb"), gltf("SimpleSkin/simple_skin.gltf"),
+                                          std::string(DTX_SHARED_DATA) + "/sumner/horse-reference.obj",
+                                          dtx_test::write_text("threads.ply",
+                                                               "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                                                               "property float y\nproperty float z\nelement face 1\n"
+                                                               "property list uchar int vertex_indices\nend_header\n"
+                                                               "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")};
+  std::vector<Eigen::MatrixX3d> expected;
+  for (const std::string& f : files) {
+    dtx::Diagnostics diag;
+    expected.push_back(dtx::read_asset(f, diag).meshes.at(0).primitives.at(0).position);
+  }
+  std::vector<std::thread> threads;
+  std::vector<int> mismatches(8, 0);
+  for (int t = 0; t < 8; ++t)
+    threads.emplace_back([&, t] {
+      for (int r = 0; r < 3; ++r)
+        for (std::size_t i = 0; i < files.size(); ++i) {
+          dtx::Diagnostics diag;
+          if (dtx::read_asset(files[(i + std::size_t(t)) % files.size()], diag).meshes.at(0).primitives.at(0).position !=
+              expected[(i + std::size_t(t)) % files.size()])
+            ++mismatches[std::size_t(t)];
+        }
+    });
+  for (auto& th : threads) th.join();
+  for (int m : mismatches) CHECK(m == 0);
 }
