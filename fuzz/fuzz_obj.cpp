@@ -1,4 +1,4 @@
-// OBJ path through OpenMesh.
+// Static mesh path: OBJ (dtx's own parser; PLY/STL go through OpenMesh).
 #include <cstdint>
 
 #include "dtx/error.h"
