@@ -29,7 +29,7 @@ fi
 status=0
 for h in gltf obj markers manifest cache; do
   echo "fuzz_$h: ${seconds}s" >&2
-  ( cd build-fuzz/crashes && ASAN_OPTIONS=detect_leaks=0 "../fuzz_$h" -max_total_time="$seconds" -max_len=262144 \
+  ( cd build-fuzz/crashes && ASAN_OPTIONS=detect_leaks=0 "../fuzz/fuzz_$h" -max_total_time="$seconds" -max_len=262144 \
       -rss_limit_mb=2048 -timeout=10 -print_final_stats=1 "../../$seeds/$h" 2>&1 | grep -E 'stat::number_of_executed_units|ERROR|SUMMARY|Done' ) \
     || status=1
 done
