@@ -3,6 +3,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include <chrono>
 #include <csignal>
 #include <cstdio>
 #include <iostream>
@@ -14,6 +15,7 @@
 #include "dtx/atomic_file.h"
 #include "dtx/batch.h"
 #include "dtx/error.h"
+#include "dtx/hash.h"
 #include "dtx/pipeline.h"
 #include "dtx/read.h"
 #include "dtx/version.h"
@@ -149,12 +151,16 @@ int main(int argc, char** argv) {
   dtx::RunReport report;
   try {
     if (*inspect) {
+      const auto t0 = std::chrono::steady_clock::now();
       const dtx::Asset asset = dtx::read_asset(inspect_file, diag);
+      report.time("read", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
       if (inspect_as_json)
         std::cout << dtx::cli::inspect_json(asset).dump(2) << "\n";
       else
         std::cout << dtx::cli::inspect_text(asset);
-      report.inputs.push_back({"file", inspect_file, ""});
+      report.inputs.push_back({"file", inspect_file, dtx::hash_file(inspect_file)});
+      report.counts["meshes"] = static_cast<double>(asset.meshes.size());
+      report.counts["animations"] = static_cast<double>(asset.animations.size());
     } else if (*retarget) {
       report = dtx::retarget(rs, diag);
     } else if (*correspond) {
