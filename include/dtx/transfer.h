@@ -52,6 +52,12 @@ struct TransferOptions {
   //! for anchoring translations and pins). Unset: scale * rotation of the
   //! Umeyama similarity fitted to paired rest triangle centroids.
   std::optional<Eigen::Matrix3d> displacement_map;
+  //! Express source gradients in the target's frame, S' = R S R^T with R the
+  //! rotation of displacement_map, so a target that faces another way than
+  //! its source (or lies on its side) moves in its own frame. For aligned
+  //! meshes R is (close to) the identity. false: eq. 5 as written, with
+  //! gradients in world axes.
+  bool rotate_gradients = true;
 };
 
 struct TransferStats {

@@ -163,6 +163,8 @@ struct DeformationTransfer::Impl {
   std::vector<int> energy_tri;             // target triangle index
   std::vector<Eigen::Matrix3d> energy_D;   // rows: D for v1, v2, v3 (reduced eq. 5); build only
   std::vector<int> pair_start, pair_src;   // CSR: source triangles of each energy triangle
+  Eigen::Matrix3d gradient_rotation = Eigen::Matrix3d::Identity();
+  bool rotate_gradients = false;
   std::vector<Eigen::Matrix3d> pair_Q;     // D_t V_s^-T: the pair's right-hand side is Q (V~ - V)'
   struct SourceWeight {
     int vertex, piece;
@@ -298,10 +300,46 @@ void DeformationTransfer::Impl::build(const Correspondence& correspondence, Diag
     energy_D[e].row(1) = g1;
     energy_D[e].row(2) = g2;
   }
+  // Source -> target displacement map: scale * rotation of the similarity
+  // fitted to paired rest centroids (Umeyama), used for anchors and pins.
+  if (options.displacement_map) {
+    L = *options.displacement_map;
+  } else if (stats.pairs_used >= 3) {
+    Eigen::Matrix3Xd src(3, stats.pairs_used), dst(3, stats.pairs_used);
+    Eigen::Index col = 0;
+    for (int e = 0; e < ne; ++e) {
+      const int t = energy_tri[e];
+      const Eigen::Vector3d ct =
+          (target_rest.row(target_F(t, 0)) + target_rest.row(target_F(t, 1)) + target_rest.row(target_F(t, 2))).transpose() / 3.0;
+      for (int p = pair_start[e]; p < pair_start[e + 1]; ++p, ++col) {
+        const int s = pair_src[p];
+        src.col(col) =
+            (source_rest.row(source_F(s, 0)) + source_rest.row(source_F(s, 1)) + source_rest.row(source_F(s, 2))).transpose() / 3.0;
+        dst.col(col) = ct;
+      }
+    }
+    const Eigen::Matrix4d T = Eigen::umeyama(src, dst, true);
+    const Eigen::Matrix3d sR = T.topLeftCorner<3, 3>();
+    if (sR.allFinite() && sR.determinant() > 0) L = sR;
+    else if (diag) diag->warn("DeformationTransfer: paired centroids do not fix a similarity; source displacements are used unscaled");
+  }
+  stats.displacement_map = L;
+  // The rotation part of L turns source gradients into the target's frame
+  // (S' = R S R^T), so a target posed in another orientation than its source
+  // receives the motion in its own frame. Folded into pair_Q (R V^-T) and a
+  // final R^T on the right-hand side; the identity for aligned meshes.
+  {
+    const Eigen::JacobiSVD<Eigen::Matrix3d> svd(L, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    gradient_rotation = svd.matrixU() * svd.matrixV().transpose();
+    if (gradient_rotation.determinant() < 0 || !gradient_rotation.allFinite()) gradient_rotation.setIdentity();
+    if (gradient_rotation.isIdentity(1e-12)) gradient_rotation.setIdentity();
+    if (!options.rotate_gradients) gradient_rotation.setIdentity();
+    rotate_gradients = !gradient_rotation.isIdentity(0);
+  }
   pair_Q.resize(pair_src.size());
   for (int e = 0; e < ne; ++e)
     for (int p = pair_start[e]; p < pair_start[e + 1]; ++p)
-      pair_Q[p] = energy_D[e] * source_frame_inv[pair_src[p]].transpose();
+      pair_Q[p] = energy_D[e] * gradient_rotation * source_frame_inv[pair_src[p]].transpose();
   source_frame_inv = {};  // folded into pair_Q
 
   // Pieces of the energy (triangles sharing a vertex) and mesh components.
@@ -420,30 +458,6 @@ void DeformationTransfer::Impl::build(const Correspondence& correspondence, Diag
   }
   stats.unknowns = nf;
 
-  // Source -> target displacement map: scale * rotation of the similarity
-  // fitted to paired rest centroids (Umeyama), used for anchors and pins.
-  if (options.displacement_map) {
-    L = *options.displacement_map;
-  } else if (stats.pairs_used >= 3) {
-    Eigen::Matrix3Xd src(3, stats.pairs_used), dst(3, stats.pairs_used);
-    Eigen::Index col = 0;
-    for (int e = 0; e < ne; ++e) {
-      const int t = energy_tri[e];
-      const Eigen::Vector3d ct =
-          (target_rest.row(target_F(t, 0)) + target_rest.row(target_F(t, 1)) + target_rest.row(target_F(t, 2))).transpose() / 3.0;
-      for (int p = pair_start[e]; p < pair_start[e + 1]; ++p, ++col) {
-        const int s = pair_src[p];
-        src.col(col) =
-            (source_rest.row(source_F(s, 0)) + source_rest.row(source_F(s, 1)) + source_rest.row(source_F(s, 2))).transpose() / 3.0;
-        dst.col(col) = ct;
-      }
-    }
-    const Eigen::Matrix4d T = Eigen::umeyama(src, dst, true);
-    const Eigen::Matrix3d sR = T.topLeftCorner<3, 3>();
-    if (sR.allFinite() && sR.determinant() > 0) L = sR;
-    else if (diag) diag->warn("DeformationTransfer: paired centroids do not fix a similarity; source displacements are used unscaled");
-  }
-  stats.displacement_map = L;
 
   // K = sum_t k_t D_t D_t' (same matrix for x, y and z), split into the free
   // block (factored) and the free-by-fixed block (moved to the right-hand side).
@@ -521,6 +535,7 @@ void DeformationTransfer::Impl::assemble_rhs(const Points& frame, RowPoints& X, 
     const int t = energy_tri[e];
     for (int j = 0; j < 3; ++j) acc.row(target_F(t, j)) += R.row(j);
   }
+  if (rotate_gradients) acc = acc * gradient_rotation.transpose();
   const Eigen::Index nt = target_rest.rows();
   for (Eigen::Index v = 0; v < nt; ++v)
     if (const int r = free_index[v]; r >= 0) B[r] = acc(v, 0), B[r + ldb] = acc(v, 1), B[r + 2 * ldb] = acc(v, 2);

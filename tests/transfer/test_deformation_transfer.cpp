@@ -112,7 +112,9 @@ TEST_CASE("reduced system equals the paper's full system with fourth vertices", 
     for (int k = many(rng); k > 0; --k) pairs.push_back({pick(rng), t});
   const Points frame = smooth_deform(source.V, 0.8, rng, 0.02);
 
-  const DeformationTransfer dt(source, target, pairs);
+  TransferOptions paper;
+  paper.rotate_gradients = false;  // eq. 5 exactly as written
+  const DeformationTransfer dt(source, target, pairs, paper);
   const Points X = dt.solve(frame);
   const Points Y = full_system_solve(source, frame, target, pairs, 5, X.row(5));
   const double scale = bbox_diagonal(target.V);
@@ -142,7 +144,9 @@ TEST_CASE("a rigid motion of the source moves a different target rigidly", "[tra
   target.V = (smooth_deform(source.V, 0.5, rng) * 2.5) * Q.transpose();
   target.V.rowwise() += Eigen::RowVector3d(4, -2, 1);
   const Correspondence pairs = identity_correspondence(source, target);
-  const DeformationTransfer dt(source, target, pairs);
+  TransferOptions world;
+  world.rotate_gradients = false;  // gradients in world axes (eq. 5 as written)
+  const DeformationTransfer dt(source, target, pairs, world);
   const Eigen::Matrix3d L = dt.stats().displacement_map;
   const double scale = bbox_diagonal(target.V);
 
@@ -407,4 +411,25 @@ TEST_CASE("horse poses transfer to the camel through the real correspondence", "
         }
     }
   }
+}
+
+TEST_CASE("a target in another orientation and unit receives the motion in its own frame") {
+  // Self-transfer onto a copy of the horse that is rotated, scaled and moved:
+  // each transferred pose must be the same similarity applied to the source pose.
+  dtx::Diagnostics diag;
+  const std::string dir = std::string(DTX_SHARED_DATA) + "/sumner/";
+  const dtx::TriMesh src = dtx::read_mesh(dir + "horse-reference.obj", diag);
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(1.1, Eigen::Vector3d(1, 2, 0.5).normalized()).toRotationMatrix();
+  const double scale = 2.5;
+  const Eigen::RowVector3d t(3, -1, 7);
+  auto similar = [&](const dtx::Points& P) -> dtx::Points {
+    return ((scale * R * P.transpose()).transpose()).rowwise() + t;
+  };
+  dtx::TriMesh tgt{similar(src.V), src.F};
+  const dtx::DeformationTransfer dt(src, tgt, dtx::identity_correspondence(src, tgt));
+  CHECK(dt.stats().displacement_map.isApprox(scale * R, 1e-9));
+  const dtx::Points pose = dtx::read_mesh(dir + "horse-poses/horse-03.obj", diag).V;
+  const dtx::Points out = dt.solve(pose);
+  const double err = (out - similar(pose)).rowwise().norm().maxCoeff();
+  CHECK(err <= 1e-4 * dtx::bbox_diagonal(tgt.V));
 }
