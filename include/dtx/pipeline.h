@@ -35,7 +35,7 @@ struct RetargetSettings {
   bool quantize = false;
   double max_error = 0;                    //!< relative to bbox diagonal; 0 = one target per frame
   bool keep_target_rig = false;
-  double threshold = 0;                    //!< compatible-triangle threshold; 0 = default
+  double threshold = 0;                    //!< compatible-triangle threshold, mean target edge lengths; 0 = default (1)
 };
 
 //! Validates option values and combinations. \throw UsageError

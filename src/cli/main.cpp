@@ -62,7 +62,7 @@ void add_retarget_options(CLI::App* c, dtx::RetargetSettings& s) {
       ->check(CLI::NonNegativeNumber);
   c->add_flag("--keep-target-rig", s.keep_target_rig, "keep the target's skin and joints (at bind pose)");
   c->add_option("--threshold", s.threshold,
-                "compatible-triangle distance threshold, fraction of the target's bbox diagonal (default: auto)")
+                "compatible-triangle distance threshold, in mean target edge lengths (default 1)")
       ->check(CLI::NonNegativeNumber);
 }
 
@@ -99,7 +99,7 @@ int main(int argc, char** argv) {
   correspond->add_option("--fitted", cs.fitted, "write the fitted source mesh (OBJ)");
   correspond->add_option("--source-node", cs.source_nodes, "source node(s)");
   correspond->add_option("--target-node", cs.target_nodes, "target node(s)");
-  correspond->add_option("--threshold", cs.threshold, "compatible-triangle threshold (fraction of bbox diagonal)")
+  correspond->add_option("--threshold", cs.threshold, "compatible-triangle distance threshold, in mean target edge lengths (default 1)")
       ->check(CLI::NonNegativeNumber);
   correspond->add_option("--report", report_path, "write a JSON report");
 
