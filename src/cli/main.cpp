@@ -91,7 +91,7 @@ int main(int argc, char** argv) {
 
   dtx::CorrespondSettings cs;
   auto* correspond = app.add_subcommand("correspond", "compute a triangle correspondence from markers")
-                         ->footer("Example:\n  dtx correspond horse.obj camel.obj --markers horse-camel.cons -o horse-camel.dtxc");
+                         ->footer("Example:\n  dtx correspond horse.obj camel.obj --markers horse-camel.cons -o horse-camel.dtxcorr");
   correspond->add_option("SOURCE", cs.source, "source reference mesh")->required();
   correspond->add_option("TARGET", cs.target, "target reference mesh")->required();
   correspond->add_option("--markers", cs.markers, "markers file (JSON or .cons)")->required();
