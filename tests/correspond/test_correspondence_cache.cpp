@@ -181,10 +181,8 @@ TEST_CASE("load_or_compute: concurrent workers sharing a cache folder all get va
 
 TEST_CASE("the correspondence header and a markers file validate against their JSON schemas", "[correspond][cache]") {
   // Uses Python's jsonschema (draft 2020-12) when installed; the schemas are data, not code.
-  if (std::system("python3 -c 'import jsonschema' >/dev/null 2>&1") != 0) {
-    WARN("python3 jsonschema not installed: schema validation skipped");
-    return;
-  }
+  // python3-jsonschema is installed by scripts/deps.sh; without it this fails.
+  REQUIRE(std::system("python3 -c 'import jsonschema' >/dev/null 2>&1") == 0);
   const Case c;
   const fs::path dir = temp_dir("schema");
   const std::string path = (dir / "a.dtxcorr").string();
