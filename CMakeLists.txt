@@ -21,7 +21,7 @@ if(CCACHE_PROGRAM)
 endif()
 
 if(DTX_FUZZ)
-  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer -g)
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
 endif()
 if(DTX_SANITIZE)
