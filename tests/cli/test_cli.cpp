@@ -2,6 +2,11 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cmath>
+#include <sstream>
+
+#include <Eigen/Core>
+
 #include "common/run_command.h"
 #include "dtx/atomic_file.h"
 
@@ -164,4 +169,73 @@ TEST_CASE("SIGINT during retarget: exit 130, nothing at the output path, no temp
   CHECK_THAT(r.out, Contains("rc=130"));
   CHECK_THAT(r.err, Contains("interrupted"));
   CHECK(fs::is_empty(dir));
+}
+
+TEST_CASE("pins: a pinned target vertex follows its source vertex exactly") {
+  // Self-transfer of the horse with target vertex 0 pinned to source vertex 100.
+  const fs::path dir = dtx::test::fresh_dir("cli-pin");
+  const std::string pins = (dir / "pins.cons").string();
+  dtx::write_file_atomic(pins, "1\n100, 0\n");
+  const std::string ref = kData + "/sumner/horse-reference.obj", pose = kData + "/sumner/horse-poses/horse-04.obj";
+  const auto r = run(dtx_exe() + " -q retarget " + quote(ref) + " " + quote(ref) + " --source-frames " + quote(pose) +
+                     " --pin " + quote(pins) + " -o " + quote((dir / "o.glb").string()) + " --frames-obj " +
+                     quote((dir / "f").string()));
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  auto vertex = [](const std::string& obj, int index) {
+    std::istringstream in(dtx::read_file(obj));
+    std::string line;
+    for (int i = 0; std::getline(in, line);)
+      if (line.rfind("v ", 0) == 0 && i++ == index) {
+        std::istringstream v(line.substr(2));
+        double x, y, z;
+        v >> x >> y >> z;
+        return Eigen::RowVector3d(x, y, z);
+      }
+    return Eigen::RowVector3d(NAN, NAN, NAN);
+  };
+  const Eigen::RowVector3d expect = vertex(ref, 0) + vertex(pose, 100) - vertex(ref, 100);
+  CHECK((vertex((dir / "f/frame_0000.obj").string(), 0) - expect).norm() < 1e-6);
+  const auto bad = run(dtx_exe() + " -q retarget " + quote(ref) + " " + quote(ref) + " --source-frames " + quote(pose) +
+                       " --pin " + quote((dir / "missing.cons").string()) + " -o " + quote((dir / "x.glb").string()));
+  CHECK(bad.code == 3);
+}
+
+TEST_CASE("correspond once, retarget with --correspondence; a file for another target is refused") {
+  const fs::path dir = dtx::test::fresh_dir("cli-corrfile");
+  const std::string corr = (dir / "c.dtxcorr").string(), rep = (dir / "c.json").string();
+  const auto c = run(dtx_exe() + " -q correspond " + quote(kSamples + "source.gltf") + " " + quote(kSamples + "target.gltf") +
+                     " --markers " + quote(kSamples + "markers.json") + " -o " + quote(corr) + " --fitted " +
+                     quote((dir / "fitted.obj").string()) + " --report " + quote(rep));
+  INFO(c.err);
+  REQUIRE(c.code == 0);
+  CHECK(fs::exists(dir / "fitted.obj"));
+  const json report = json::parse(dtx::read_file(rep));
+  CHECK(report["counts"]["pairs"].get<double>() > 0);
+  CHECK(report["counts"]["fit_mean_distance"].get<double>() < 0.01);
+  const auto r = run(dtx_exe() + " -q retarget " + quote(kSamples + "source.gltf") + " " + quote(kSamples + "target.gltf") +
+                     " --correspondence " + quote(corr) + " -o " + quote((dir / "o.glb").string()));
+  INFO(r.err);
+  CHECK(r.code == 0);
+  const auto stale = run(dtx_exe() + " -q retarget " + quote(kSamples + "source.gltf") + " " +
+                         quote(kSamples + "source.gltf") + " --correspondence " + quote(corr) + " -o " +
+                         quote((dir / "s.glb").string()));
+  CHECK(stale.code == 5);
+  CHECK_THAT(stale.err, Contains("target mesh"));
+  CHECK(!fs::exists(dir / "s.glb"));
+}
+
+TEST_CASE("animation selection picks clips by name or index; an unknown one lists the clips") {
+  const fs::path dir = dtx::test::fresh_dir("cli-anim");
+  const std::string src = kSamples + "source.gltf";
+  CHECK(run(dtx_exe() + " -q retarget " + quote(src) + " " + quote(src) + " --animation wave -o " +
+            quote((dir / "a.glb").string()))
+            .code == 0);
+  CHECK(run(dtx_exe() + " -q retarget " + quote(src) + " " + quote(src) + " --animation 0 -o " +
+            quote((dir / "b.glb").string()))
+            .code == 0);
+  const auto bad = run(dtx_exe() + " -q retarget " + quote(src) + " " + quote(src) + " --animation Run -o " +
+                       quote((dir / "c.glb").string()));
+  CHECK(bad.code == 2);
+  CHECK_THAT(bad.err, Contains("'Run'") && Contains("0 'wave'"));
 }
