@@ -58,6 +58,12 @@ MarkerFile read_markers(const std::string& path);
 std::vector<Marker> resolve_markers(const MarkerFile& markers, const WeldedMesh& source,
                                     const WeldedMesh& target);
 
+//! Resolves pins (the paper's vertex constraints, `--pin`, same file
+//! formats): any count; several target vertices may follow one source vertex.
+//! \throw CorrespondenceError naming the file: index out of range, or a
+//!        target vertex pinned to two different source vertices
+std::vector<Marker> resolve_pins(const MarkerFile& pins, const WeldedMesh& source, const WeldedMesh& target);
+
 //! Content hash of resolved markers (order-independent).
 std::string hash_markers(const std::vector<Marker>& markers);
 

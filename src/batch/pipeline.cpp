@@ -89,23 +89,11 @@ void validate(const RetargetSettings& s) {
 
 namespace {
 
-// Pins: a markers-format file, resolved by vertex index (or nearest vertex).
+// Pins: a markers-format file (the paper's vertex constraints).
 std::vector<VertexPin> load_pins(const std::string& path, const Side& source, const Side& target) {
-  const MarkerFile file = read_markers(path);
-  auto resolve = [&](const MarkerPoint& p, const WeldedMesh& w, const char* side) {
-    if (p.vertex >= 0) {
-      if (p.vertex >= static_cast<int>(w.to_welded.size()))
-        throw CorrespondenceError(path + ": pin " + side + " vertex " + std::to_string(p.vertex) + " out of range (" +
-                                  std::to_string(w.to_welded.size()) + " vertices)");
-      return w.to_welded[p.vertex];
-    }
-    Eigen::Index best = 0;
-    (w.mesh.V.rowwise() - p.position.transpose()).rowwise().squaredNorm().minCoeff(&best);
-    return static_cast<int>(best);
-  };
   std::vector<VertexPin> pins;
-  for (const MarkerSpec& m : file.markers)
-    pins.push_back({resolve(m.source, source.welded, "source"), resolve(m.target, target.welded, "target")});
+  for (const Marker& m : resolve_pins(read_markers(path), source.welded, target.welded))
+    pins.push_back({m.source, m.target});
   return pins;
 }
 

@@ -214,6 +214,27 @@ std::vector<Marker> resolve_markers(const MarkerFile& file, const WeldedMesh& so
   return out;
 }
 
+std::vector<Marker> resolve_pins(const MarkerFile& file, const WeldedMesh& source, const WeldedMesh& target) {
+  const std::string& name = file.path.empty() ? std::string("pins") : file.path;
+  std::vector<Marker> out;
+  std::map<int, int> source_of;  // welded target -> welded source
+  for (std::size_t i = 0; i < file.markers.size(); ++i) {
+    const MarkerSpec& m = file.markers[i];
+    const std::string where = name + ": " + label(m, i);
+    const Marker r{resolve_point(m.source, source, where, "source"), resolve_point(m.target, target, where, "target")};
+    auto [it, inserted] = source_of.emplace(r.target, r.source);
+    if (!inserted) {
+      if (it->second != r.source)
+        throw CorrespondenceError(where + ": target vertex " + std::to_string(r.target) +
+                                  " (welded) is already pinned to source vertex " + std::to_string(it->second) +
+                                  "; a vertex can follow only one source vertex");
+      continue;
+    }
+    out.push_back(r);
+  }
+  return out;
+}
+
 std::string hash_markers(const std::vector<Marker>& markers) {
   std::vector<Marker> sorted = markers;
   std::sort(sorted.begin(), sorted.end(),

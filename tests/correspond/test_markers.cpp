@@ -129,3 +129,15 @@ TEST_CASE("read_markers: the horse-camel .cons file", "[correspond][markers]") {
   CHECK(resolve_markers(f, h, c).size() == 107);
   CHECK_THROWS_WITH(read_markers(dir + "no-such.cons"), Contains("no-such.cons"));
 }
+
+TEST_CASE("resolve_pins: any count, one source may drive several targets, a target only one source", "[correspond][markers]") {
+  dtx::WeldedMesh w;
+  w.mesh.V = Eigen::MatrixX3d::Random(10, 3);
+  w.mesh.F.resize(1, 3);
+  w.mesh.F << 0, 1, 2;
+  CHECK(dtx::resolve_pins(dtx::parse_markers("1\n3, 4\n", "p.cons"), w, w) == std::vector<dtx::Marker>{{3, 4}});
+  CHECK(dtx::resolve_pins(dtx::parse_markers("2\n3, 4\n3, 5\n", "p.cons"), w, w).size() == 2);
+  CHECK_THROWS_WITH(dtx::resolve_pins(dtx::parse_markers("2\n3, 4\n2, 4\n", "p.cons"), w, w),
+                    Catch::Matchers::Contains("p.cons") && Catch::Matchers::Contains("already pinned"));
+  CHECK_THROWS_AS(dtx::resolve_pins(dtx::parse_markers("1\n30, 4\n", "p.cons"), w, w), dtx::CorrespondenceError);
+}
