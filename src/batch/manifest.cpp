@@ -85,7 +85,7 @@ std::vector<BatchJob> read_manifest(const std::string& path) {
   json doc;
   try {
     doc = json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {
     throw InputError(path + ": not valid JSON: " + e.what());
   }
   if (!doc.is_object()) throw InputError(path + ": a manifest is a JSON object with \"jobs\"");

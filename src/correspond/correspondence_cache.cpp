@@ -109,7 +109,7 @@ void write_correspondence(const std::string& path, const CorrespondResult& resul
   json params;
   try {
     params = json::parse(key.parameters_text.empty() ? std::string("{}") : key.parameters_text);
-  } catch (const json::parse_error&) {
+  } catch (const json::exception&) {
     params = key.parameters_text;
   }
   const json h = {
@@ -154,7 +154,7 @@ CorrespondResult read_correspondence_unchecked(const std::string& path, Correspo
   json h;
   try {
     h = json::parse(header);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {
     throw InputError(path + ": corrupted correspondence header: " + e.what());
   }
   if (str_field(h, "format", path) != kMagic) throw InputError(path + ": not a dtx correspondence file");

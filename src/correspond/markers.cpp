@@ -48,7 +48,7 @@ MarkerFile parse_json(std::string_view text, const std::string& name) {
   nlohmann::json doc;
   try {
     doc = nlohmann::json::parse(text.begin(), text.end());
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {
     throw InputError(name + ": malformed JSON: " + e.what());
   }
   if (!doc.is_object()) throw InputError(name + ": the top level must be an object with a \"markers\" array");

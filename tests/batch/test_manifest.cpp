@@ -103,3 +103,9 @@ TEST_CASE("shard specs: explicit, Slurm array, Kubernetes indexed job") {
   ::unsetenv("JOB_COMPLETION_INDEX");
   CHECK_THROWS_AS(dtx::parse_shard("auto", 0, o), dtx::UsageError);
 }
+
+TEST_CASE("manifest: a number out of range is an InputError (nlohmann out_of_range)") {
+  const auto dir = dtx::test::fresh_dir("manifest-range");
+  CHECK_THROWS_AS(dtx::read_manifest(write_manifest(dir, R"({"jobs": [], "defaults": {"fps": 1e99999}})")),
+                  dtx::InputError);
+}

@@ -141,3 +141,9 @@ TEST_CASE("resolve_pins: any count, one source may drive several targets, a targ
                     Catch::Matchers::Contains("p.cons") && Catch::Matchers::Contains("already pinned"));
   CHECK_THROWS_AS(dtx::resolve_pins(dtx::parse_markers("1\n30, 4\n", "p.cons"), w, w), dtx::CorrespondenceError);
 }
+
+TEST_CASE("parse_markers: a number too large for a double is an InputError, not a crash (found by fuzzing)",
+          "[correspond][markers]") {
+  CHECK_THROWS_AS(dtx::parse_markers(R"({"markers": [{"source": [1.5e1911, 0, 0], "target": 1}]})", "big.json"),
+                  dtx::InputError);
+}
