@@ -52,6 +52,13 @@ struct MeshReport {
 //! with a repeated index are left out of the edge counts.
 MeshReport analyze(const TriMesh& mesh);
 
+//! Folded triangles: those with an edge neighbour whose normal in `posed`
+//! (#V by 3, same triangles) makes more than 90 degrees with theirs, where
+//! it did not at rest (inverted triangles, spikes, creases sharper than a
+//! right angle). Rigid motion folds nothing. Zero-area triangles are not
+//! counted.
+int flipped_triangles(const TriMesh& rest, const Points& posed);
+
 //! Component id per triangle (triangles sharing a vertex are connected);
 //! ids are 0..count-1 in order of first appearance. A triangle with an
 //! invalid index forms a component of its own.

@@ -288,11 +288,18 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
   report.counts["factor_seconds"] = st.factor_seconds;
   report.time("factor", sw.lap());
 
+  // Inverted triangles per frame, source and target, so a report shows
+  // whether the transfer flips more than the source motion itself does.
+  int src_flipped = 0, tgt_flipped = 0;
   auto transfer_all = [&](std::vector<Points>& poses) {
     std::vector<Points> welded(poses.size());
     for (std::size_t i = 0; i < poses.size(); ++i) welded[i] = weld_positions(src.welded, poses[i]);
     std::vector<Points> out = engine->solve(welded, &diag);
-    for (std::size_t i = 0; i < poses.size(); ++i) poses[i] = unweld(tgt.welded, out[i]);
+    for (std::size_t i = 0; i < poses.size(); ++i) {
+      src_flipped = std::max(src_flipped, flipped_triangles(src.welded.mesh, welded[i]));
+      tgt_flipped = std::max(tgt_flipped, flipped_triangles(tgt.welded.mesh, out[i]));
+      poses[i] = unweld(tgt.welded, out[i]);
+    }
   };
   long frames = 0;
   if (fr.targets_mode) {
@@ -305,6 +312,8 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
     }
   }
   report.counts["frames"] = static_cast<double>(frames);
+  report.counts["source_flipped_triangles_max"] = src_flipped;
+  report.counts["target_flipped_triangles_max"] = tgt_flipped;
   report.counts["clips"] = static_cast<double>(fr.targets_mode ? fr.weight_animations.size() : fr.clips.size());
   report.time("transfer", sw.lap());
 

@@ -67,6 +67,9 @@ TEST_CASE("horse to camel from OBJ: valid GLB whose animation replays the transf
   const json report = json::parse(dtx::read_file(rep));
   CHECK(report["counts"]["fit_mean_distance"].get<double>() <= 0.005);
   CHECK(report["counts"]["unmatched_target_triangles"] == 0);
+  // no more folded triangles on the camel than the horse's own poses have
+  CHECK(report["counts"]["target_flipped_triangles_max"].get<double>() <=
+        report["counts"]["source_flipped_triangles_max"].get<double>());
 
   dtx::Diagnostics diag;
   std::vector<dtx::Points> frames;

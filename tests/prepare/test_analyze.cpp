@@ -1,5 +1,7 @@
 #include <catch2/catch.hpp>
 
+#include <Eigen/Geometry>
+
 #include "dtx/prepare.h"
 
 namespace {
@@ -96,4 +98,25 @@ TEST_CASE("analyze never fails on empty or NaN meshes") {
   CHECK(r.degenerate_triangles == 3);  // the three faces using vertex 0
   const dtx::WeldedMesh w = dtx::weld(m);
   CHECK(w.mesh.V.rows() == 4);
+}
+
+TEST_CASE("flipped_triangles counts folds, not rigid motion") {
+  // a 3x3-vertex grid (8 triangles)
+  dtx::TriMesh m;
+  m.V.resize(9, 3);
+  for (int i = 0; i < 9; ++i) m.V.row(i) << i % 3, i / 3, 0;
+  m.F.resize(8, 3);
+  for (int y = 0, t = 0; y < 2; ++y)
+    for (int x = 0; x < 2; ++x) {
+      const int a = 3 * y + x;
+      m.F.row(t++) << a, a + 1, a + 4;
+      m.F.row(t++) << a, a + 4, a + 3;
+    }
+  CHECK(dtx::flipped_triangles(m, m.V) == 0);
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(2.5, Eigen::Vector3d(1, 0.3, 0).normalized()).toRotationMatrix();
+  CHECK(dtx::flipped_triangles(m, m.V * R.transpose()) == 0);  // rotated by 143 degrees: no fold
+  dtx::Points spike = m.V;
+  spike(0, 0) = 2.5;  // corner vertex dragged across the grid: its triangles turn over
+  spike(0, 1) = 2.5;
+  CHECK(dtx::flipped_triangles(m, spike) >= 1);
 }
