@@ -5,6 +5,7 @@
 
 #include <Eigen/Geometry>
 
+#include "core/union_find.h"
 #include "dtx/prepare.h"
 #include "prepare/finite_bbox.h"
 
@@ -12,18 +13,7 @@ namespace dtx {
 
 namespace {
 
-struct UnionFind {
-  std::vector<int> parent;
-  explicit UnionFind(int n) : parent(n) { std::iota(parent.begin(), parent.end(), 0); }
-  int find(int x) {
-    while (parent[x] != x) x = parent[x] = parent[parent[x]];
-    return x;
-  }
-  void unite(int a, int b) {
-    a = find(a), b = find(b);
-    if (a != b) parent[std::max(a, b)] = std::min(a, b);
-  }
-};
+using detail::UnionFind;
 
 bool valid_triangle(const TriMesh& mesh, Eigen::Index f) {
   const Eigen::Index n = mesh.V.rows();

@@ -18,6 +18,7 @@
 #include <Eigen/Sparse>
 
 #include "dtx/error.h"
+#include "core/union_find.h"
 
 namespace dtx {
 namespace {
@@ -65,20 +66,7 @@ double triangle_quality(const Points& X, int a, int b, int c) {
   return 2.0 * std::sqrt(3.0) * (q - p).cross(r - p).norm() / l2;
 }
 
-struct UnionFind {
-  std::vector<int> parent;
-  explicit UnionFind(int n) : parent(static_cast<std::size_t>(n)) {
-    std::iota(parent.begin(), parent.end(), 0);
-  }
-  int find(int x) {
-    while (parent[x] != x) x = parent[x] = parent[parent[x]];
-    return x;
-  }
-  void unite(int a, int b) {
-    a = find(a), b = find(b);
-    if (a != b) parent[std::max(a, b)] = std::min(a, b);
-  }
-};
+using detail::UnionFind;
 
 void check_mesh(const TriMesh& mesh, const char* which) {
   const std::string where = std::string("DeformationTransfer: ") + which + " mesh: ";
