@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer harnesses with clang and runs each for SECONDS (default 60),
 # seeded from the samples and ../shared/data. Crashes are kept in build-fuzz/crashes.
+# `scripts/fuzz.sh smoke` (CI) runs a fixed number of inputs from a fixed random
+# seed instead, so the smoke test is the same on every run and every machine.
 set -euo pipefail
 seconds="${1:-60}"
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -28,9 +30,16 @@ if [ ! -f "$seeds/cache/samples.dtxcorr" ] && [ -x build/dtx ]; then
     -o "$seeds/cache/samples.dtxcorr" || true
 fi
 status=0
+declare -A smoke_runs=([gltf]=4000 [obj]=100000 [markers]=100000 [manifest]=100000 [cache]=50000)
 for h in gltf obj markers manifest cache; do
-  echo "fuzz_$h: ${seconds}s" >&2
-  ( cd build-fuzz/crashes && ASAN_OPTIONS=detect_leaks=0 "../fuzz/fuzz_$h" -max_total_time="$seconds" -max_len=262144 \
+  if [ "$seconds" = smoke ]; then
+    limit=(-seed=1 -runs="${smoke_runs[$h]}")
+    echo "fuzz_$h: ${smoke_runs[$h]} inputs, seed 1" >&2
+  else
+    limit=(-max_total_time="$seconds")
+    echo "fuzz_$h: ${seconds}s" >&2
+  fi
+  ( cd build-fuzz/crashes && ASAN_OPTIONS=detect_leaks=0 "../fuzz/fuzz_$h" "${limit[@]}" -max_len=262144 \
       -rss_limit_mb=2048 -timeout=10 -print_final_stats=1 "../../$seeds/$h" 2>&1 | grep -E 'stat::number_of_executed_units|ERROR|SUMMARY|Done' ) \
     || status=1
 done
