@@ -118,7 +118,6 @@ DeltaResult BufferBuilder::add_delta(const Eigen::MatrixX3d& delta, const DeltaF
     if (nz) nonzero.push_back(i);
   }
 
-  DeltaResult result;
   tinygltf::Accessor a;
   a.componentType = ct;
   a.type = TINYGLTF_TYPE_VEC3;
@@ -138,17 +137,39 @@ DeltaResult BufferBuilder::add_delta(const Eigen::MatrixX3d& delta, const DeltaF
     }
   }
 
+  return finish(a, packed.data(), element, nonzero, format.allow_sparse, TINYGLTF_TARGET_ARRAY_BUFFER);
+}
+
+DeltaResult BufferBuilder::add_scalars(const std::vector<float>& values, bool allow_sparse) {
+  std::vector<std::size_t> nonzero;
+  for (std::size_t i = 0; i < values.size(); ++i)
+    if (values[i] != 0.0f) nonzero.push_back(i);
+  tinygltf::Accessor a;
+  a.componentType = TINYGLTF_COMPONENT_TYPE_FLOAT;
+  a.type = TINYGLTF_TYPE_SCALAR;
+  a.count = values.size();
+  a.normalized = false;
+  a.byteOffset = 0;
+  a.bufferView = -1;
+  a.sparse.isSparse = false;
+  return finish(a, reinterpret_cast<const unsigned char*>(values.data()), 4, nonzero, allow_sparse, 0);
+}
+
+DeltaResult BufferBuilder::finish(tinygltf::Accessor a, const unsigned char* packed, std::size_t element,
+                                  const std::vector<std::size_t>& nonzero, bool allow_sparse, int target) {
+  const std::size_t n = a.count;
   const std::size_t dense_bytes = n * pad4(element);
   const int itype = index_type_for(n ? n - 1 : 0);
   const std::size_t sparse_bytes =
       pad4(nonzero.size() * std::size_t(component_size(itype))) + pad4(nonzero.size() * element);
+  DeltaResult result;
   if (nonzero.empty()) {
     result.zero = true;  // an accessor without buffer view reads as zeros
-  } else if (format.allow_sparse && sparse_bytes + kSparseJsonBytes < dense_bytes) {
+  } else if (allow_sparse && sparse_bytes + kSparseJsonBytes < dense_bytes) {
     std::vector<unsigned char> idx, val;
     for (std::size_t i : nonzero) {
       put_index(idx, i, itype);
-      val.insert(val.end(), packed.begin() + i * element, packed.begin() + (i + 1) * element);
+      val.insert(val.end(), packed + i * element, packed + (i + 1) * element);
     }
     a.sparse.isSparse = true;
     a.sparse.count = int(nonzero.size());
@@ -160,52 +181,15 @@ DeltaResult BufferBuilder::add_delta(const Eigen::MatrixX3d& delta, const DeltaF
     result.sparse = true;
   } else {
     const std::size_t stride = pad4(element);
-    std::vector<unsigned char> strided(n * stride, 0);
-    for (std::size_t i = 0; i < n; ++i) std::memcpy(strided.data() + i * stride, packed.data() + i * element, element);
-    a.bufferView = add_view(strided.data(), strided.size(), TINYGLTF_TARGET_ARRAY_BUFFER, stride == element ? 0 : stride);
-  }
-  model_.accessors.push_back(a);
-  result.accessor = int(model_.accessors.size()) - 1;
-  return result;
-}
-
-DeltaResult BufferBuilder::add_scalars(const std::vector<float>& values, bool allow_sparse) {
-  std::vector<std::size_t> nonzero;
-  for (std::size_t i = 0; i < values.size(); ++i)
-    if (values[i] != 0.0f) nonzero.push_back(i);
-  const int itype = index_type_for(values.empty() ? 0 : values.size() - 1);
-  const std::size_t dense_bytes = values.size() * 4;
-  const std::size_t sparse_bytes = pad4(nonzero.size() * std::size_t(component_size(itype))) + nonzero.size() * 4;
-  tinygltf::Accessor a;
-  a.componentType = TINYGLTF_COMPONENT_TYPE_FLOAT;
-  a.type = TINYGLTF_TYPE_SCALAR;
-  a.count = values.size();
-  a.normalized = false;
-  a.byteOffset = 0;
-  a.bufferView = -1;
-  a.sparse.isSparse = false;
-  DeltaResult result;
-  if (nonzero.empty()) {
-    result.zero = true;
-  } else if (allow_sparse && sparse_bytes + kSparseJsonBytes < dense_bytes) {
-    std::vector<unsigned char> idx, val;
-    for (std::size_t i : nonzero) {
-      put_index(idx, i, itype);
-      const unsigned char* p = reinterpret_cast<const unsigned char*>(&values[i]);
-      val.insert(val.end(), p, p + 4);
+    if (stride == element) {
+      a.bufferView = add_view(packed, n * element, target);
+    } else {
+      std::vector<unsigned char> strided(n * stride, 0);
+      for (std::size_t i = 0; i < n; ++i) std::memcpy(strided.data() + i * stride, packed + i * element, element);
+      a.bufferView = add_view(strided.data(), strided.size(), target, stride);
     }
-    a.sparse.isSparse = true;
-    a.sparse.count = int(nonzero.size());
-    a.sparse.indices.bufferView = add_view(idx.data(), idx.size());
-    a.sparse.indices.byteOffset = 0;
-    a.sparse.indices.componentType = itype;
-    a.sparse.values.bufferView = add_view(val.data(), val.size());
-    a.sparse.values.byteOffset = 0;
-    result.sparse = true;
-  } else {
-    a.bufferView = add_view(reinterpret_cast<const unsigned char*>(values.data()), values.size() * 4);
   }
-  model_.accessors.push_back(a);
+  model_.accessors.push_back(std::move(a));
   result.accessor = int(model_.accessors.size()) - 1;
   return result;
 }

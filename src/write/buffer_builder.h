@@ -48,6 +48,12 @@ class BufferBuilder {
   std::vector<unsigned char>& data() { return data_; }
 
  private:
+  // Adds accessor `a` (count, type and component set) holding `packed`
+  // (count elements of `element` bytes): no data when all are zero, sparse
+  // where that is smaller, else dense (rows padded to 4 bytes).
+  DeltaResult finish(tinygltf::Accessor a, const unsigned char* packed, std::size_t element,
+                     const std::vector<std::size_t>& nonzero, bool allow_sparse, int target);
+
   tinygltf::Model& model_;
   std::vector<unsigned char> data_;
 };
