@@ -95,12 +95,7 @@ TEST_CASE("inspect --json gives the counts of real files") {
 
 TEST_CASE("horse self-transfer from OBJ: valid GLB, one OBJ per frame, a report") {
   const fs::path dir = dtx::test::fresh_dir("cli-horse");
-  std::string frames;
-  for (int i = 1; i <= 10; ++i) {
-    char name[64];
-    std::snprintf(name, sizeof name, "/sumner/horse-poses/horse-%02d.obj", i);
-    frames += " " + quote(kData + name);
-  }
+  const std::string frames = dtx::test::horse_pose_args();
   const std::string out = (dir / "horse.glb").string(), rep = (dir / "report.json").string();
   const auto r = run(dtx_exe() + " -q retarget " + quote(kData + "/sumner/horse-reference.obj") + " " +
                      quote(kData + "/sumner/horse-reference.obj") + " --source-frames" + frames + " -o " + quote(out) +
@@ -155,12 +150,7 @@ TEST_CASE("progress goes to stderr as plain lines when it is not a terminal") {
 
 TEST_CASE("SIGINT during retarget: exit 130, nothing at the output path, no temporaries") {
   const fs::path dir = dtx::test::fresh_dir("cli-sigint");
-  std::string frames;
-  for (int i = 1; i <= 10; ++i) {
-    char name[64];
-    std::snprintf(name, sizeof name, "/sumner/horse-poses/horse-%02d.obj", i);
-    frames += " " + quote(kData + name);
-  }
+  const std::string frames = dtx::test::horse_pose_args();
   const std::string out = (dir / "camel.glb").string();
   const auto r = run("( " + dtx_exe() + " -q retarget " + quote(kData + "/sumner/horse-reference.obj") + " " +
                      quote(kData + "/sumner/camel-reference.obj") + " --source-frames" + frames + " --markers " +

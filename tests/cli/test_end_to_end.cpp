@@ -21,16 +21,6 @@ namespace {
 
 const std::string kData = DTX_SHARED_DATA;
 
-std::string horse_frames() {
-  std::string frames;
-  for (int i = 1; i <= 10; ++i) {
-    char name[64];
-    std::snprintf(name, sizeof name, "/sumner/horse-poses/horse-%02d.obj", i);
-    frames += " " + quote(kData + name);
-  }
-  return frames;
-}
-
 // Sampled world-space poses of every clip of a file, concatenated.
 std::vector<dtx::Points> poses(const std::string& file, std::vector<double>* times = nullptr) {
   dtx::Diagnostics diag;
@@ -58,7 +48,7 @@ TEST_CASE("horse to camel from OBJ: valid GLB whose animation replays the transf
   const fs::path dir = dtx::test::fresh_dir("e2e-camel");
   const std::string out = (dir / "camel.glb").string(), rep = (dir / "r.json").string();
   const auto r = run(dtx_exe() + " -q retarget " + quote(kData + "/sumner/horse-reference.obj") + " " +
-                     quote(kData + "/sumner/camel-reference.obj") + " --source-frames" + horse_frames() +
+                     quote(kData + "/sumner/camel-reference.obj") + " --source-frames" + dtx::test::horse_pose_args() +
                      " --markers " + quote(kData + "/sumner/horse-camel.cons") + " -o " + quote(out) +
                      " --frames-obj " + quote((dir / "frames").string()) + " --report " + quote(rep));
   INFO(r.err);

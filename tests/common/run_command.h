@@ -56,6 +56,17 @@ inline CommandResult validate_gltf(const std::string& file) {
   return run("node " + quote(std::string(DTX_SOURCE_DIR) + "/tests/js/validate.mjs") + " " + quote(file));
 }
 
+//! The ten posed horse OBJs of ../shared/data/sumner, quoted, each after a space.
+inline std::string horse_pose_args() {
+  std::string frames;
+  for (int i = 1; i <= 10; ++i) {
+    char name[64];
+    std::snprintf(name, sizeof name, "/sumner/horse-poses/horse-%02d.obj", i);
+    frames += " " + quote(std::string(DTX_SHARED_DATA) + name);
+  }
+  return frames;
+}
+
 //! A fresh empty folder under the temp dir.
 inline std::filesystem::path fresh_dir(const std::string& name) {
   const auto d = std::filesystem::temp_directory_path() / ("dtx-" + name + "-" + std::to_string(::getpid()));
