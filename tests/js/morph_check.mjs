@@ -13,6 +13,7 @@ import fs from 'node:fs';
 import path from 'node:path';
 import * as THREE from 'three';
 import { GLTFLoader } from 'three/examples/jsm/loaders/GLTFLoader.js';
+import { stripImages } from './gltf_node.mjs';
 
 const [file, animArg, ...timeArgs] = process.argv.slice(2);
 if (!file || animArg === undefined) {
@@ -51,17 +52,7 @@ function readGltf(f) {
 }
 
 function toGlb(json, bin) {
-  delete json.images;
-  delete json.textures;
-  delete json.samplers;
-  for (const m of json.materials ?? []) {
-    for (const key of ['normalTexture', 'occlusionTexture', 'emissiveTexture']) delete m[key];
-    if (m.pbrMetallicRoughness) {
-      delete m.pbrMetallicRoughness.baseColorTexture;
-      delete m.pbrMetallicRoughness.metallicRoughnessTexture;
-    }
-    delete m.extensions;
-  }
+  stripImages(json);
   let text = JSON.stringify(json);
   while (text.length % 4) text += ' ';
   const jsonBytes = new TextEncoder().encode(text);

@@ -11,6 +11,7 @@ import fs from 'node:fs';
 import path from 'node:path';
 import * as THREE from 'three';
 import { GLTFLoader } from 'three/examples/jsm/loaders/GLTFLoader.js';
+import { stripImages } from './gltf_node.mjs';
 
 const [file, animArg, ...timeArgs] = process.argv.slice(2);
 if (!file || animArg === undefined || timeArgs.length === 0) {
@@ -18,20 +19,6 @@ if (!file || animArg === undefined || timeArgs.length === 0) {
   process.exit(2);
 }
 
-// Drops images and texture references so the loader never needs a DOM.
-function stripImages(json) {
-  delete json.images;
-  delete json.textures;
-  delete json.samplers;
-  for (const m of json.materials ?? []) {
-    for (const key of ['normalTexture', 'occlusionTexture', 'emissiveTexture']) delete m[key];
-    if (m.pbrMetallicRoughness) {
-      delete m.pbrMetallicRoughness.baseColorTexture;
-      delete m.pbrMetallicRoughness.metallicRoughnessTexture;
-    }
-    delete m.extensions;
-  }
-}
 
 // .gltf: external buffers inlined as data: URIs (Node's fetch has no file: URLs).
 function gltfText(bytes) {
