@@ -19,14 +19,15 @@ foreach(stage core read prepare sample transfer correspond write cli preview bat
   if(_tests)
     add_executable(test_${stage} ${_tests} $<TARGET_OBJECTS:dtx_test_main>)
     # A stage's tests link that stage (and what it depends on) plus the reader
-    # for real assets, so a stage still being written elsewhere doesn't block
+    # for real assets (and correspond, with which the transfer tests build
+    # correspondences), so a stage still being written elsewhere doesn't block
     # them; the CLI and batch tests link everything.
     if(stage STREQUAL "cli" OR stage STREQUAL "batch")
       target_link_libraries(test_${stage} PRIVATE dtx)
     elseif(stage STREQUAL "core")
       target_link_libraries(test_${stage} PRIVATE dtx_core)
     else()
-      target_link_libraries(test_${stage} PRIVATE dtx_${stage} dtx_read dtx_prepare dtx_core)
+      target_link_libraries(test_${stage} PRIVATE dtx_${stage} dtx_read dtx_prepare dtx_correspond dtx_core)
     endif()
     target_link_libraries(test_${stage} PRIVATE Catch2::Catch2 nlohmann_json::nlohmann_json)
     target_include_directories(test_${stage} PRIVATE ${PROJECT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR})

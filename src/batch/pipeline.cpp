@@ -8,7 +8,7 @@
 #include <future>
 #include <mutex>
 
-#include "batch/pipeline_util.h"
+#include "pipeline_util.h"
 #include "dtx/atomic_file.h"
 #include "dtx/correspond.h"
 #include "dtx/correspondence_cache.h"

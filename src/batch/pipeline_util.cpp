@@ -1,4 +1,4 @@
-#include "batch/pipeline_util.h"
+#include "pipeline_util.h"
 
 #include <algorithm>
 #include <cstdio>

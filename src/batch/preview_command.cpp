@@ -5,7 +5,7 @@
 #include <cmath>
 #include <cstdio>
 
-#include "batch/pipeline_util.h"
+#include "pipeline_util.h"
 #include "dtx/error.h"
 #include "dtx/hash.h"
 #include "dtx/pipeline.h"

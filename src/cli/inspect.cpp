@@ -1,4 +1,4 @@
-#include "cli/inspect.h"
+#include "inspect.h"
 
 #include <sstream>
 

@@ -10,8 +10,8 @@
 #include <sstream>
 #include <unistd.h>
 
-#include "cli/inspect.h"
-#include "cli/progress.h"
+#include "inspect.h"
+#include "progress.h"
 #include "dtx/atomic_file.h"
 #include "dtx/batch.h"
 #include "dtx/error.h"

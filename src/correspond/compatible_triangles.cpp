@@ -5,7 +5,7 @@
 #include <mutex>
 #include <set>
 
-#include "correspond/triangle_search.h"
+#include "triangle_search.h"
 #include "dtx/correspond.h"
 #include "dtx/error.h"
 

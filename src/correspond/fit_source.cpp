@@ -12,7 +12,7 @@
 #include <Eigen/LU>
 #include <Eigen/Sparse>
 
-#include "correspond/triangle_search.h"
+#include "triangle_search.h"
 #include "dtx/correspond.h"
 #include "dtx/error.h"
 

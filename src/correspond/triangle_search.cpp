@@ -1,4 +1,4 @@
-#include "correspond/triangle_search.h"
+#include "triangle_search.h"
 
 #include <algorithm>
 #include <cmath>

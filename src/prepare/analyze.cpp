@@ -5,9 +5,9 @@
 
 #include <Eigen/Geometry>
 
-#include "core/union_find.h"
 #include "dtx/prepare.h"
-#include "prepare/finite_bbox.h"
+#include "dtx/union_find.h"
+#include "finite_bbox.h"
 
 namespace dtx {
 

@@ -7,7 +7,7 @@
 
 #include "dtx/error.h"
 #include "dtx/prepare.h"
-#include "prepare/finite_bbox.h"
+#include "finite_bbox.h"
 
 namespace dtx {
 

@@ -1,4 +1,4 @@
-#include "read/gltf_accessor.h"
+#include "gltf_accessor.h"
 
 #include <algorithm>
 #include <cstring>

@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "dtx/read.h"
-#include "read/tinygltf.h"
+#include "tinygltf.h"
 
 namespace dtx {
 

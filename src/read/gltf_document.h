@@ -4,7 +4,7 @@
 #include <string>
 
 #include "dtx/asset.h"
-#include "read/tinygltf.h"
+#include "tinygltf.h"
 
 namespace dtx {
 

@@ -1,4 +1,4 @@
-#include "read/gltf_draco.h"
+#include "gltf_draco.h"
 
 #include <algorithm>
 #include <cstring>
@@ -9,7 +9,7 @@
 #include <draco/mesh/mesh.h>
 
 #include "dtx/error.h"
-#include "read/gltf_accessor.h"
+#include "gltf_accessor.h"
 
 namespace dtx {
 

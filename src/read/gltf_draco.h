@@ -6,7 +6,7 @@
 #include <vector>
 
 #include "dtx/read.h"
-#include "read/gltf_load.h"
+#include "gltf_load.h"
 
 namespace dtx {
 

@@ -1,4 +1,4 @@
-#include "read/gltf_load.h"
+#include "gltf_load.h"
 
 #include <cstring>
 #include <filesystem>

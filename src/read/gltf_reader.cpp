@@ -1,4 +1,4 @@
-#include "read/gltf_reader.h"
+#include "gltf_reader.h"
 
 #include <algorithm>
 #include <array>
@@ -6,9 +6,9 @@
 #include <set>
 
 #include "dtx/error.h"
-#include "read/gltf_accessor.h"
-#include "read/gltf_draco.h"
-#include "read/gltf_load.h"
+#include "gltf_accessor.h"
+#include "gltf_draco.h"
+#include "gltf_load.h"
 
 namespace dtx {
 

@@ -5,8 +5,8 @@
 #include <filesystem>
 
 #include "dtx/error.h"
-#include "read/gltf_reader.h"
-#include "read/static_mesh.h"
+#include "gltf_reader.h"
+#include "static_mesh.h"
 
 namespace dtx {
 

@@ -1,4 +1,4 @@
-#include "read/static_mesh.h"
+#include "static_mesh.h"
 
 #include <charconv>
 #include <cstring>

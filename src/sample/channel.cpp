@@ -1,4 +1,4 @@
-#include "sample/channel.h"
+#include "channel.h"
 
 #include <algorithm>
 #include <cmath>

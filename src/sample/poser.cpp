@@ -1,4 +1,4 @@
-#include "sample/poser.h"
+#include "poser.h"
 
 #include <cmath>
 

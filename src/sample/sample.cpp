@@ -3,8 +3,8 @@
 
 #include "dtx/error.h"
 #include "dtx/sample.h"
-#include "sample/channel.h"
-#include "sample/poser.h"
+#include "channel.h"
+#include "poser.h"
 
 namespace dtx {
 

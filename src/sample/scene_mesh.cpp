@@ -2,7 +2,7 @@
 
 #include "dtx/error.h"
 #include "dtx/sample.h"
-#include "sample/poser.h"
+#include "poser.h"
 
 namespace dtx {
 

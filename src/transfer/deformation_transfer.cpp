@@ -18,7 +18,7 @@
 #include <Eigen/Sparse>
 
 #include "dtx/error.h"
-#include "core/union_find.h"
+#include "dtx/union_find.h"
 
 namespace dtx {
 namespace {

@@ -1,4 +1,4 @@
-#include "write/accessor_io.h"
+#include "accessor_io.h"
 
 #include <algorithm>
 #include <cctype>

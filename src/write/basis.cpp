@@ -1,4 +1,4 @@
-#include "write/basis.h"
+#include "basis.h"
 
 #include <Eigen/Eigenvalues>
 

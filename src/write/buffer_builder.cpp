@@ -1,11 +1,11 @@
-#include "write/buffer_builder.h"
+#include "buffer_builder.h"
 
 #include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
 
-#include "write/accessor_io.h"
+#include "accessor_io.h"
 
 namespace dtx {
 

@@ -6,7 +6,7 @@
 
 #include <Eigen/Core>
 
-#include "read/tinygltf.h"
+#include "tinygltf.h"  // src/read: the write->read exception (CMakeLists.txt)
 
 namespace dtx {
 

@@ -1,4 +1,4 @@
-#include "write/morph_normals.h"
+#include "morph_normals.h"
 
 #include <algorithm>
 #include <array>

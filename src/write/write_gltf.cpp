@@ -16,11 +16,11 @@
 #include "dtx/atomic_file.h"
 #include "dtx/error.h"
 #include "dtx/version.h"
-#include "read/gltf_document.h"
-#include "write/accessor_io.h"
-#include "write/basis.h"
-#include "write/buffer_builder.h"
-#include "write/morph_normals.h"
+#include "gltf_document.h"  // src/read: the write->read exception (CMakeLists.txt)
+#include "accessor_io.h"
+#include "basis.h"
+#include "buffer_builder.h"
+#include "morph_normals.h"
 
 namespace dtx {
 

@@ -1,6 +1,8 @@
 #pragma once
-// Disjoint sets over 0..n-1 with path halving; the representative of a set
-// is its smallest member. Internal to the stages (prepare, transfer).
+//! \file union_find.h
+//! Disjoint sets over 0..n-1 with path halving; the representative of a set
+//! is its smallest member. Header-only part of core, shared by prepare (weld
+//! components) and transfer; namespace detail: a helper, not a stable API.
 
 #include <algorithm>
 #include <numeric>
