@@ -4,14 +4,13 @@ include(Catch)
 add_library(dtx_test_main OBJECT main.cpp)
 target_link_libraries(dtx_test_main PUBLIC Catch2::Catch2)
 
-# Real assets shared with the project (read-only), and the test data folder.
-get_filename_component(DTX_SHARED_DATA ${PROJECT_SOURCE_DIR}/../shared/data ABSOLUTE)
+# The real assets the tests use, carried in tests/data (origin and terms in each folder's README.md).
 set(DTX_TEST_COMMON_DEFS
-    DTX_SHARED_DATA="${DTX_SHARED_DATA}"
     DTX_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
     DTX_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     DTX_BINARY_DIR="${PROJECT_BINARY_DIR}"
     DTX_EXE="${PROJECT_BINARY_DIR}/dtx")
+add_test(NAME "tests: data carried in the repository" COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_data.sh ${PROJECT_SOURCE_DIR})
 
 # One test executable per stage folder: tests/<stage>/*.cpp -> test_<stage>.
 foreach(stage core read prepare sample transfer correspond write cli preview batch)

@@ -18,7 +18,7 @@ using dtx::test::run;
 using nlohmann::json;
 
 namespace {
-const std::string kData = DTX_SHARED_DATA;
+const std::string kData = DTX_TEST_DATA;
 const std::string kSamples = std::string(DTX_SOURCE_DIR) + "/samples/";
 }  // namespace
 

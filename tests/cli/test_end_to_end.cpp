@@ -19,7 +19,7 @@ using nlohmann::json;
 
 namespace {
 
-const std::string kData = DTX_SHARED_DATA;
+const std::string kData = DTX_TEST_DATA;
 
 // Sampled world-space poses of every clip of a file, concatenated.
 std::vector<dtx::Points> poses(const std::string& file, std::vector<double>* times = nullptr) {

@@ -56,13 +56,13 @@ inline CommandResult validate_gltf(const std::string& file) {
   return run("node " + quote(std::string(DTX_SOURCE_DIR) + "/tests/js/validate.mjs") + " " + quote(file));
 }
 
-//! The ten posed horse OBJs of ../shared/data/sumner, quoted, each after a space.
+//! The ten posed horse OBJs of tests/data/sumner, quoted, each after a space.
 inline std::string horse_pose_args() {
   std::string frames;
   for (int i = 1; i <= 10; ++i) {
     char name[64];
     std::snprintf(name, sizeof name, "/sumner/horse-poses/horse-%02d.obj", i);
-    frames += " " + quote(std::string(DTX_SHARED_DATA) + name);
+    frames += " " + quote(std::string(DTX_TEST_DATA) + name);
   }
   return frames;
 }

@@ -11,7 +11,7 @@
 using namespace dtx;
 
 TEST_CASE("horse -> camel: fitted source on the camel, every camel triangle matched", "[correspond][sumner]") {
-  const std::string dir = std::string(DTX_SHARED_DATA) + "/sumner/";
+  const std::string dir = std::string(DTX_TEST_DATA) + "/sumner/";
   Diagnostics diag;
   const WeldedMesh horse = weld(read_mesh(dir + "horse-reference.obj", diag));
   const WeldedMesh camel = weld(read_mesh(dir + "camel-reference.obj", diag));

@@ -118,7 +118,7 @@ TEST_CASE("resolve_markers refuses each bad case with a CorrespondenceError nami
 }
 
 TEST_CASE("read_markers: the horse-camel .cons file", "[correspond][markers]") {
-  const std::string dir = std::string(DTX_SHARED_DATA) + "/sumner/";
+  const std::string dir = std::string(DTX_TEST_DATA) + "/sumner/";
   const MarkerFile f = read_markers(dir + "horse-camel.cons");
   REQUIRE(f.markers.size() == 107);
   CHECK(f.markers[0].source.vertex == 750);

@@ -8,7 +8,7 @@ namespace {
 
 dtx::TriMesh load(const char* name) {
   dtx::Diagnostics diag;
-  return dtx::read_mesh(std::string(DTX_SHARED_DATA) + "/sumner/" + name, diag);
+  return dtx::read_mesh(std::string(DTX_TEST_DATA) + "/sumner/" + name, diag);
 }
 
 }  // namespace

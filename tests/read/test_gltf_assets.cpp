@@ -1,4 +1,4 @@
-// The real glTF sample assets in DTX_SHARED_DATA, with facts taken from
+// The real glTF sample assets in tests/data (DTX_TEST_DATA), with facts taken from
 // their JSON (accessor counts, min/max, skins, animation samplers).
 #include <catch2/catch.hpp>
 
@@ -14,7 +14,7 @@
 
 namespace {
 
-std::string gltf(const std::string& rel) { return std::string(DTX_SHARED_DATA) + "/gltf/" + rel; }
+std::string gltf(const std::string& rel) { return std::string(DTX_TEST_DATA) + "/gltf/" + rel; }
 
 using Attrs = std::vector<std::string>;
 
@@ -261,25 +261,29 @@ TEST_CASE("gltf: the normalized document round-trips through tinygltf's writer",
   }
 }
 
-TEST_CASE("gltf: every file in the shared data reads", "[read][gltf]") {
+TEST_CASE("gltf: every glTF and Sumner file in tests/data reads", "[read][gltf]") {
+  // Only the folders checked in detail above: tests/data also holds inputs that are meant to fail.
   namespace fs = std::filesystem;
-  std::size_t files = 0;
-  for (const auto& e : fs::recursive_directory_iterator(DTX_SHARED_DATA)) {
-    const std::string ext = e.path().extension().string();
-    if (ext != ".gltf" && ext != ".glb" && ext != ".obj") continue;
-    INFO(e.path().string());
-    dtx::Diagnostics diag;
-    dtx::Asset a = dtx::read_asset(e.path().string(), diag);
-    CHECK_FALSE(a.meshes.empty());
-    CHECK_FALSE(a.roots.empty());
-    ++files;
+  for (const auto& [folder, expected] : {std::pair<std::string, std::size_t>{"gltf", 8}, {"sumner", 12}}) {
+    std::size_t files = 0;
+    for (const auto& e : fs::recursive_directory_iterator(std::string(DTX_TEST_DATA) + "/" + folder)) {
+      const std::string ext = e.path().extension().string();
+      if (ext != ".gltf" && ext != ".glb" && ext != ".obj") continue;
+      INFO(e.path().string());
+      dtx::Diagnostics diag;
+      dtx::Asset a = dtx::read_asset(e.path().string(), diag);
+      CHECK_FALSE(a.meshes.empty());
+      CHECK_FALSE(a.roots.empty());
+      ++files;
+    }
+    INFO(folder);
+    CHECK(files == expected);  // gltf: 8 glTF/GLB files; sumner: the horse, its ten poses and the camel
   }
-  CHECK(files == 20);  // 12 Sumner OBJs and 8 glTF/GLB files, each checked in detail above
 }
 
 TEST_CASE("read: concurrent reads give the same results as sequential ones", "[read][threads]") {
   const std::vector<std::string> files = {gltf("CesiumMan/CesiumMan_draco.glb"), gltf("SimpleSkin/simple_skin.gltf"),
-                                          std::string(DTX_SHARED_DATA) + "/sumner/horse-reference.obj",
+                                          std::string(DTX_TEST_DATA) + "/sumner/horse-reference.obj",
                                           dtx_test::write_text("threads.ply",
                                                                "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
                                                                "property float y\nproperty float z\nelement face 1\n"

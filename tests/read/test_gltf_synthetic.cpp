@@ -305,7 +305,7 @@ TEST_CASE("gltf malformed: bad base64", "[read][gltf][malformed]") {
 }
 
 TEST_CASE("gltf malformed: truncated and corrupt GLB", "[read][gltf][malformed]") {
-  const auto bytes = dtx_test::read_bytes(std::string(DTX_SHARED_DATA) + "/gltf/BoxDraco/Box_Draco.glb");
+  const auto bytes = dtx_test::read_bytes(std::string(DTX_TEST_DATA) + "/gltf/BoxDraco/Box_Draco.glb");
   REQUIRE(bytes.size() > 100);
   dtx::Diagnostics diag;
   const std::string cut = dtx_test::write_bytes("truncated.glb", {bytes.begin(), bytes.begin() + long(bytes.size() / 2)});
@@ -474,7 +474,7 @@ TEST_CASE("gltf malformed: skins and animations", "[read][gltf][malformed][anima
 TEST_CASE("gltf: Draco primitive whose indices accessor has no buffer view", "[read][gltf][draco]") {
   // The tinygltf 2.7 trap: this must not be rejected, and must decode all attributes.
   dtx::Diagnostics diag;
-  dtx::Asset a = read(std::string(DTX_SHARED_DATA) + "/gltf/CesiumMan/CesiumMan_draco.glb", diag);
+  dtx::Asset a = read(std::string(DTX_TEST_DATA) + "/gltf/CesiumMan/CesiumMan_draco.glb", diag);
   const auto& p = a.meshes.at(0).primitives.at(0);
   CHECK(p.draco);
   CHECK(p.triangles.rows() == 4672);
@@ -489,7 +489,7 @@ TEST_CASE("gltf: Draco primitive whose indices accessor has no buffer view", "[r
   }
   CHECK(model.accessors[std::size_t(prim.attributes.at("JOINTS_0"))].componentType == kUShort);
   // Corrupt compressed bytes: a clear error, not a crash.
-  auto bytes = dtx_test::read_bytes(std::string(DTX_SHARED_DATA) + "/gltf/BoxDraco/Box_Draco.glb");
+  auto bytes = dtx_test::read_bytes(std::string(DTX_TEST_DATA) + "/gltf/BoxDraco/Box_Draco.glb");
   std::uint32_t json_len;
   std::memcpy(&json_len, bytes.data() + 12, 4);
   const std::size_t bin = 20 + json_len + 8;

@@ -12,7 +12,7 @@ using dtx_test::require_throws_with;
 
 namespace {
 
-std::string shared(const std::string& rel) { return std::string(DTX_SHARED_DATA) + "/" + rel; }
+std::string data(const std::string& rel) { return std::string(DTX_TEST_DATA) + "/" + rel; }
 
 std::string write_temp(const std::string& name, const std::string& text) {
   fs::path dir = fs::path(DTX_BINARY_DIR) / "test_read_tmp";
@@ -26,18 +26,18 @@ std::string write_temp(const std::string& name, const std::string& text) {
 
 TEST_CASE("read_mesh: Sumner horse and camel with exact counts, file order", "[read][static]") {
   dtx::Diagnostics diag;
-  dtx::TriMesh horse = dtx::read_mesh(shared("sumner/horse-reference.obj"), diag);
+  dtx::TriMesh horse = dtx::read_mesh(data("sumner/horse-reference.obj"), diag);
   CHECK(horse.V.rows() == 8431);
   CHECK(horse.F.rows() == 16843);
   CHECK(horse.F.minCoeff() == 0);
   CHECK(horse.F.maxCoeff() == 8430);
-  dtx::TriMesh camel = dtx::read_mesh(shared("sumner/camel-reference.obj"), diag);
+  dtx::TriMesh camel = dtx::read_mesh(data("sumner/camel-reference.obj"), diag);
   CHECK(camel.V.rows() == 21887);
   CHECK(camel.F.rows() == 43814);
   CHECK(diag.warnings().empty());
 
   // First `v` line and first `f` line of the file, read independently.
-  std::ifstream in(shared("sumner/horse-reference.obj"));
+  std::ifstream in(data("sumner/horse-reference.obj"));
   std::string tag, line;
   double x = 0, y = 0, z = 0;
   bool got_v = false, got_f = false;
@@ -67,11 +67,11 @@ TEST_CASE("read_mesh: Sumner horse and camel with exact counts, file order", "[r
 
 TEST_CASE("read_mesh: horse poses share the reference connectivity", "[read][static]") {
   dtx::Diagnostics diag;
-  dtx::TriMesh ref = dtx::read_mesh(shared("sumner/horse-reference.obj"), diag);
+  dtx::TriMesh ref = dtx::read_mesh(data("sumner/horse-reference.obj"), diag);
   for (int i = 1; i <= 10; ++i) {
     char name[64];
     std::snprintf(name, sizeof name, "sumner/horse-poses/horse-%02d.obj", i);
-    dtx::TriMesh pose = dtx::read_mesh(shared(name), diag);
+    dtx::TriMesh pose = dtx::read_mesh(data(name), diag);
     REQUIRE(pose.V.rows() == ref.V.rows());
     REQUIRE(pose.F.rows() == ref.F.rows());
     CHECK((pose.F.array() == ref.F.array()).all());
@@ -145,7 +145,7 @@ TEST_CASE("read_mesh: OFF, PLY and STL", "[read][static]") {
 
 TEST_CASE("read_mesh: malformed static meshes are refused", "[read][static][malformed]") {
   dtx::Diagnostics diag;
-  require_throws_with<dtx::InputError>([&] { dtx::read_mesh(shared("sumner/no-such-file.obj"), diag); },
+  require_throws_with<dtx::InputError>([&] { dtx::read_mesh(data("sumner/no-such-file.obj"), diag); },
                                        "no-such-file.obj: file not found");
   require_throws_with<dtx::InputError>(
       [&] { dtx::read_mesh(write_temp("points.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\n"), diag); },

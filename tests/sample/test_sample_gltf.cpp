@@ -17,7 +17,7 @@ using Eigen::RowVector3d;
 
 namespace {
 
-const std::string kGltf = std::string(DTX_SHARED_DATA) + "/gltf/";
+const std::string kGltf = std::string(DTX_TEST_DATA) + "/gltf/";
 
 dtx::Asset load(const std::string& rel) {
   dtx::Diagnostics diag;

@@ -82,7 +82,7 @@ Points full_system_solve(const TriMesh& source, const Points& source_frame, cons
 std::string horse_path(int i) {
   char name[64];
   std::snprintf(name, sizeof name, "/sumner/horse-poses/horse-%02d.obj", i);
-  return std::string(DTX_SHARED_DATA) + name;
+  return std::string(DTX_TEST_DATA) + name;
 }
 
 }  // namespace
@@ -335,7 +335,7 @@ TEST_CASE("bad inputs are refused with typed errors", "[transfer]") {
 
 TEST_CASE("self-transfer of the ten horse poses reproduces every pose", "[transfer][data]") {
   Diagnostics diag;
-  const TriMesh horse = read_mesh(std::string(DTX_SHARED_DATA) + "/sumner/horse-reference.obj", diag);
+  const TriMesh horse = read_mesh(std::string(DTX_TEST_DATA) + "/sumner/horse-reference.obj", diag);
   std::vector<Points> poses;
   for (int i = 1; i <= 10; ++i) poses.push_back(read_mesh(horse_path(i), diag).V);
   const DeformationTransfer dt(horse, horse, identity_correspondence(horse, horse));
@@ -350,7 +350,7 @@ TEST_CASE("self-transfer of the ten horse poses reproduces every pose", "[transf
 
 TEST_CASE("horse poses move a scaled, rotated horse rigidly and consistently", "[transfer][data]") {
   Diagnostics diag;
-  const TriMesh horse = read_mesh(std::string(DTX_SHARED_DATA) + "/sumner/horse-reference.obj", diag);
+  const TriMesh horse = read_mesh(std::string(DTX_TEST_DATA) + "/sumner/horse-reference.obj", diag);
   std::mt19937 rng(23);
   const Eigen::Matrix3d Q = random_rotation(rng), R = random_rotation(rng);
   TriMesh target = horse;
@@ -373,7 +373,7 @@ TEST_CASE("horse poses move a scaled, rotated horse rigidly and consistently", "
 
 TEST_CASE("horse poses transfer to the camel through the real correspondence", "[transfer][data]") {
   Diagnostics diag;
-  const std::string dir = std::string(DTX_SHARED_DATA) + "/sumner/";
+  const std::string dir = std::string(DTX_TEST_DATA) + "/sumner/";
   const TriMesh horse = read_mesh(dir + "horse-reference.obj", diag);
   const TriMesh camel = read_mesh(dir + "camel-reference.obj", diag);
   std::vector<Marker> markers;
@@ -417,7 +417,7 @@ TEST_CASE("a target in another orientation and unit receives the motion in its o
   // Self-transfer onto a copy of the horse that is rotated, scaled and moved:
   // each transferred pose must be the same similarity applied to the source pose.
   dtx::Diagnostics diag;
-  const std::string dir = std::string(DTX_SHARED_DATA) + "/sumner/";
+  const std::string dir = std::string(DTX_TEST_DATA) + "/sumner/";
   const dtx::TriMesh src = dtx::read_mesh(dir + "horse-reference.obj", diag);
   const Eigen::Matrix3d R = Eigen::AngleAxisd(1.1, Eigen::Vector3d(1, 2, 0.5).normalized()).toRotationMatrix();
   const double scale = 2.5;

@@ -17,7 +17,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string gltf_asset(const std::string& rel) { return std::string(DTX_SHARED_DATA) + "/gltf/" + rel; }
+std::string gltf_asset(const std::string& rel) { return std::string(DTX_TEST_DATA) + "/gltf/" + rel; }
 
 struct Loaded {
   Asset asset;
@@ -492,7 +492,7 @@ TEST_CASE("CesiumMan Draco: written uncompressed with a warning", "[write][gltf]
 TEST_CASE("OBJ target: frames on the camel, normals follow a rigid motion", "[write][obj]") {
   Diagnostics diag;
   Loaded l;
-  l.asset = read_asset(std::string(DTX_SHARED_DATA) + "/sumner/camel-reference.obj", diag);
+  l.asset = read_asset(std::string(DTX_TEST_DATA) + "/sumner/camel-reference.obj", diag);
   l.scene = scene_mesh(l.asset);
   const Points& V = l.scene.mesh.V;
   const Eigen::RowVector3d center = V.colwise().mean();
