@@ -17,12 +17,14 @@
 #include "dtx/read.h"
 #include "dtx/sample.h"
 #include "dtx/transfer.h"
+#include "shared_data.h"
 
 using OMesh = OpenMesh::TriMesh_ArrayKernelT<>;
 
 int main() {
+  if (!dtx_bench::have_shared_data("bench_blend", {"gltf/AnimatedMorphCube/AnimatedMorphCube.gltf"})) return 0;
   dtx::Diagnostics diag;
-  const std::string file = std::string(DTX_SHARED_DATA) + "/gltf/AnimatedMorphCube/AnimatedMorphCube.gltf";
+  const std::string file = dtx_bench::shared_data("gltf/AnimatedMorphCube/AnimatedMorphCube.gltf");
   const dtx::Asset asset = dtx::read_asset(file, diag);
   const dtx::SceneMesh scene = dtx::scene_mesh(asset);
   const dtx::WeldedMesh src = dtx::weld(scene.mesh);

@@ -13,11 +13,15 @@
 #include "dtx/markers.h"
 #include "dtx/prepare.h"
 #include "dtx/read.h"
+#include "shared_data.h"
 
 int main(int argc, char** argv) {
   using Clock = std::chrono::steady_clock;
   const int repeats = argc > 1 ? std::max(1, std::atoi(argv[1])) : 1;
-  const std::string dir = std::string(DTX_SHARED_DATA) + "/sumner/";
+  if (!dtx_bench::have_shared_data("bench_correspond", {"sumner/horse-reference.obj", "sumner/camel-reference.obj",
+                                                          "sumner/horse-camel.cons"}))
+    return 0;
+  const std::string dir = dtx_bench::shared_data("sumner/");
   dtx::Diagnostics diag;
   auto t0 = Clock::now();
   const dtx::WeldedMesh source = dtx::weld(dtx::read_mesh(dir + "horse-reference.obj", diag));

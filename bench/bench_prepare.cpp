@@ -6,6 +6,7 @@
 
 #include "dtx/prepare.h"
 #include "dtx/read.h"
+#include "shared_data.h"
 
 namespace {
 double best_ms(const std::function<void()>& f, int reps = 5) {
@@ -20,10 +21,11 @@ double best_ms(const std::function<void()>& f, int reps = 5) {
 }  // namespace
 
 int main() {
+  if (!dtx_bench::have_shared_data("bench_prepare", {"sumner/horse-reference.obj", "sumner/camel-reference.obj"})) return 0;
   dtx::Diagnostics diag;
   std::printf("%-28s %10s %10s %10s\n", "mesh", "vertices", "weld ms", "analyze ms");
   for (const char* name : {"horse-reference.obj", "camel-reference.obj"}) {
-    const dtx::TriMesh m = dtx::read_mesh(std::string(DTX_SHARED_DATA) + "/sumner/" + name, diag);
+    const dtx::TriMesh m = dtx::read_mesh(dtx_bench::shared_data(std::string("sumner/") + name), diag);
     std::printf("%-28s %10ld %10.2f %10.2f\n", name, static_cast<long>(m.V.rows()),
                 best_ms([&] { dtx::weld(m); }), best_ms([&] { dtx::analyze(m); }));
   }

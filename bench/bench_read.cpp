@@ -6,6 +6,7 @@
 #include <string>
 
 #include "dtx/read.h"
+#include "shared_data.h"
 
 int main(int argc, char** argv) {
   const int repeats = argc > 1 ? std::atoi(argv[1]) : 10;
@@ -13,6 +14,8 @@ int main(int argc, char** argv) {
   const char* files[] = {"sumner/horse-reference.obj", "sumner/camel-reference.obj",
                          "gltf/CesiumMan/CesiumMan.glb", "gltf/CesiumMan/CesiumMan_draco.glb",
                          "gltf/AnimatedMorphCube/AnimatedMorphCube.gltf"};
+  for (const char* f : files)
+    if (!dtx_bench::have_shared_data("bench_read", {f})) return 0;
   for (const char* f : files) {
     dtx::Diagnostics diag;
     double best = 1e30, total = 0;

@@ -28,6 +28,7 @@
 #include "dtx/error.h"
 #include "dtx/read.h"
 #include "dtx/transfer.h"
+#include "shared_data.h"
 
 namespace {
 
@@ -170,10 +171,11 @@ int main(int argc, char** argv) {
   }
   if (levels.empty()) levels = {0, 2};
   std::setvbuf(stdout, nullptr, _IOLBF, 0);
+  if (!dtx_bench::have_shared_data("bench_transfer", {"sumner/camel-reference.obj"})) return 0;
   try {
     dtx::Diagnostics diag;
     const double t0 = now();
-    const dtx::TriMesh camel = dtx::read_mesh(std::string(DTX_SHARED_DATA) + "/sumner/camel-reference.obj", diag);
+    const dtx::TriMesh camel = dtx::read_mesh(dtx_bench::shared_data("sumner/camel-reference.obj"), diag);
     std::printf("camel-reference.obj read in %.3f s; block_frames %d, threads %d (0 = all), blas_threads %d, "
                 "solve_blas_threads %d (0 = OpenBLAS default)\n",
                 now() - t0, options.block_frames, options.threads, options.blas_threads, options.solve_blas_threads);

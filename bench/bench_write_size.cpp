@@ -9,11 +9,13 @@
 #include "dtx/read.h"
 #include "dtx/sample.h"
 #include "dtx/write.h"
+#include "shared_data.h"
 
 using namespace dtx;
 
 int main(int argc, char** argv) {
-  const std::string input = argc > 1 ? argv[1] : std::string(DTX_SHARED_DATA) + "/gltf/CesiumMan/CesiumMan.glb";
+  if (argc <= 1 && !dtx_bench::have_shared_data("bench_write_size", {"gltf/CesiumMan/CesiumMan.glb"})) return 0;
+  const std::string input = argc > 1 ? argv[1] : dtx_bench::shared_data("gltf/CesiumMan/CesiumMan.glb");
   const std::string dir = (std::filesystem::temp_directory_path() / "dtx_bench_write").string();
   std::filesystem::create_directories(dir);
   Diagnostics diag;

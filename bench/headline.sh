@@ -5,7 +5,13 @@
 # Run from the project root after building: bench/headline.sh [build-dir]
 set -euo pipefail
 build="${1:-build}"
-data="$(cd "$(dirname "$0")/../../shared/data/sumner" && pwd)"
+data="$(cd "$(dirname "$0")/.." && pwd)/../shared/data/sumner"
+for f in horse-reference.obj camel-reference.obj horse-camel.cons horse-poses/horse-01.obj; do
+  if [ ! -f "$data/$f" ]; then
+    echo "headline: skipped: $data/$f not found (benchmarks read the asset store ../shared/data beside the repository)"
+    exit 0
+  fi
+done
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 for run in cold warm warm; do

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer harnesses with clang and runs each for SECONDS (default 60),
-# seeded from the samples and ../shared/data. Crashes are kept in build-fuzz/crashes.
+# seeded from samples/ and tests/data. Crashes are kept in build-fuzz/crashes.
 # `scripts/fuzz.sh smoke` (CI) runs a fixed number of inputs from a fixed random
 # seed instead, so the smoke test is the same on every run and every machine.
 set -euo pipefail
@@ -12,12 +12,11 @@ cd "$here"
   "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -gline-tables-only" \
   -DDTX_FUZZ=ON -DDTX_BUILD_TESTS=OFF -DDTX_BUILD_BENCH=OFF >/dev/null
 cmake --build build-fuzz -j"$(nproc)" --target fuzz_gltf fuzz_obj fuzz_markers fuzz_manifest fuzz_cache
-data="$here/../shared/data"
+data="$here/tests/data"
 seeds=build-fuzz/seeds
 mkdir -p "$seeds"/{gltf,obj,markers,manifest,cache} build-fuzz/crashes
 cp -f samples/*.gltf "$seeds/gltf/" 2>/dev/null || true
-find "$data/gltf" \( -name '*.gltf' -o -name '*.glb' \) -size -400k -exec cp -f {} "$seeds/gltf/" \; 2>/dev/null || true
-find tests/data -name '*.gl*' -exec cp -f {} "$seeds/gltf/" \; 2>/dev/null || true
+find "$data" \( -name '*.gltf' -o -name '*.glb' \) -size -400k -exec cp -f {} "$seeds/gltf/" \;
 printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n' > "$seeds/obj/tri.obj"
 printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nvn 0 0 1\nf 1//1 2//1 4//1 3//1\n' > "$seeds/obj/quad.obj"
 cp -f samples/markers.json "$seeds/markers/"
