@@ -6,9 +6,10 @@ set -uo pipefail
 root="${1:-$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)}"
 cd "$root" || exit 2
 status=0
-# every text file except this one and the npm packages (third-party code)
-hits=$(grep -rIn -E 'shared/+data|\.\./+shared|DTX_SHARED_DATA' tests samples \
-         --exclude-dir=node_modules | grep -v '^tests/check_data\.sh:')
+# every text file except this one, the npm packages (third-party code) and the tests/data READMEs
+# (which may name where their files were copied from)
+hits=$(grep -rIn -E 'shared/+data|\.\./+shared|DTX_SHARED_DATA' tests samples --exclude-dir=node_modules |
+         grep -v -E '^tests/check_data\.sh:|^tests/data/([^:]*/)?README[^/:]*:')
 if [ -n "$hits" ]; then
   echo "error: these lines refer to data outside the repository; copy the file into tests/data/ and use DTX_TEST_DATA:" >&2
   echo "$hits" >&2
