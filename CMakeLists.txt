@@ -66,7 +66,9 @@ set(DTX_WARNINGS -Wall -Wextra -Wno-unused-parameter)
 # headers and the public headers, never another stage's private ones. DEPS are
 # exactly the stages whose public headers it includes (src/<stage>/ and its own
 # public headers); tests/check_includes.py (ctest "include rules") compares
-# them with the includes. Header-only LIBS that only src/ uses are wrapped in
+# them with the includes. INTERNAL marks an internal library (no public
+# headers of its own; stages that list it in DEPS include its folder's
+# headers; linked, not installed separately). Header-only LIBS that only src/ uses are wrapped in
 # $<BUILD_INTERFACE:...> so that an installed dtx does not need them.
 #
 # Exceptions to "own folder only", as <stage>:<stage whose src/ folder it may
@@ -78,7 +80,7 @@ set(DTX_PRIVATE_INCLUDE_EXCEPTIONS write:read)
 
 set_property(GLOBAL PROPERTY DTX_LIBRARIES "")
 function(dtx_stage name)
-  cmake_parse_arguments(S "" "" "DEPS;HEADERS;LIBS;PRIVATE_LIBS;PRIVATE_INCLUDES;DEFS" ${ARGN})
+  cmake_parse_arguments(S "INTERNAL" "" "DEPS;HEADERS;LIBS;PRIVATE_LIBS;PRIVATE_INCLUDES;DEFS" ${ARGN})
   file(GLOB _src CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/${name}/*.cpp)
   if(NOT _src)
     message(FATAL_ERROR "dtx_stage(${name}): no sources in src/${name}/")
@@ -94,8 +96,15 @@ function(dtx_stage name)
       message(FATAL_ERROR "dtx_stage(${name}): include/dtx/${h} does not exist")
     endif()
   endforeach()
-  target_sources(dtx_${name} PUBLIC FILE_SET HEADERS BASE_DIRS ${CMAKE_CURRENT_SOURCE_DIR}/include
-                 FILES ${_headers})
+  if(_headers)
+    target_sources(dtx_${name} PUBLIC FILE_SET HEADERS BASE_DIRS ${CMAKE_CURRENT_SOURCE_DIR}/include
+                   FILES ${_headers})
+  endif()
+  set(_internal false)
+  if(S_INTERNAL)  # an internal library: its folder is its (build-only) interface
+    target_include_directories(dtx_${name} INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/src/${name}>)
+    set(_internal true)
+  endif()
   set(_private_dirs ${CMAKE_CURRENT_SOURCE_DIR}/src/${name})
   foreach(e ${DTX_PRIVATE_INCLUDE_EXCEPTIONS})
     if(e MATCHES "^${name}:(.+)$")
@@ -111,7 +120,7 @@ function(dtx_stage name)
   string(REPLACE ";" "\",\"" _d "${S_DEPS}")
   string(REPLACE ";" "\",\"" _h "${_headers}")
   set_property(GLOBAL APPEND_STRING PROPERTY DTX_LIBRARIES
-               ",\n    \"${name}\": {\"folder\": \"src/${name}\", \"deps\": [\"${_d}\"], \"headers\": [\"${_h}\"]}")
+               ",\n    \"${name}\": {\"folder\": \"src/${name}\", \"deps\": [\"${_d}\"], \"headers\": [\"${_h}\"], \"internal\": ${_internal}}")
 endfunction()
 
 set(_json $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)

@@ -9,8 +9,9 @@ exceptions in DTX_PRIVATE_INCLUDE_EXCEPTIONS. The rules:
 
  1. A library in src/<lib>/ includes its own private headers, the public
     headers (include/dtx/...) and third-party headers, never a header in
-    another library's src/ folder, except where an exception
-    <lib>:<other> says so. An exception no longer used is an error too.
+    another library's src/ folder, except an internal library's (dtx_stage
+    INTERNAL: its folder is its interface, not installed) that it lists in
+    DEPS, or where an exception <lib>:<other> says so. An exception no longer used is an error too.
  2. A public header (include/dtx/*.h) includes only the standard library,
     Eigen and other public dtx headers: no tinygltf, draco, OpenMesh, CLI11,
     nlohmann, cholmod or any other third-party header.
@@ -127,6 +128,7 @@ def main():
                         continue
                 search = [path.parent] if delim == '"' else []
                 search += [public, folder] + [(src / o).resolve() for o in sorted(exceptions.get(name, ()))]
+                search += [(root / libs[d]["folder"]).resolve() for d in lib["deps"] if libs.get(d, {}).get("internal")]
                 found = next(((d / inc).resolve() for d in search if (d / inc).is_file()), None)
                 if found is None:
                     # Not on the library's path: a third-party header, or another
@@ -140,7 +142,9 @@ def main():
                     continue
                 owner = library_of(found)
                 if src in found.parents and owner != name:
-                    if owner in exceptions.get(name, ()):
+                    if owner in libs and libs[owner].get("internal") and owner in lib["deps"]:
+                        included_owners[name].add(owner)  # an internal library's headers, through DEPS
+                    elif owner in exceptions.get(name, ()):
                         used_exceptions.add((name, owner))
                     else:
                         errors.append(f"{where}: {rel(found)} is a private header of {owner or 'src/'}; "
