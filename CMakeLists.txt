@@ -38,6 +38,7 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(CHOLMOD REQUIRED)      # cmake/FindCHOLMOD.cmake (SuiteSparse 5 ships no config)
 find_package(PNG REQUIRED)
 find_package(Threads REQUIRED)
+find_package(assimp 5 REQUIRED)       # FBX and COLLADA reader (src/read/assimp_*)
 find_path(TINYGLTF_INCLUDE_DIR tiny_gltf.h REQUIRED)
 find_path(NANOFLANN_INCLUDE_DIR nanoflann.hpp REQUIRED)
 find_path(XXHASH_INCLUDE_DIR xxhash.h REQUIRED)
@@ -80,7 +81,7 @@ target_link_libraries(dtx_core PRIVATE ${XXHASH_LIBRARY} nlohmann_json::nlohmann
 target_compile_definitions(dtx_core PRIVATE DTX_VERSION_STRING="${PROJECT_VERSION}")
 
 dtx_stage(read DEPS dtx_core)
-dtx_private(read INCLUDES ${TINYGLTF_INCLUDE_DIR} LIBS draco::draco OpenMeshCore nlohmann_json::nlohmann_json)
+dtx_private(read INCLUDES ${TINYGLTF_INCLUDE_DIR} LIBS draco::draco OpenMeshCore nlohmann_json::nlohmann_json assimp::assimp)
 
 dtx_stage(prepare DEPS dtx_core)
 dtx_stage(sample DEPS dtx_read)

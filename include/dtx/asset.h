@@ -96,7 +96,7 @@ struct Animation {
 
 struct Asset {
   std::string path;    //!< file it was read from
-  std::string format;  //!< "gltf", "glb", "obj", "ply", "off", "stl"
+  std::string format;  //!< "gltf", "glb", "obj", "ply", "off", "stl", "fbx", "dae"
   std::vector<Node> nodes;
   std::vector<int> roots;  //!< root nodes of the default scene
   std::vector<Mesh> meshes;
@@ -104,6 +104,16 @@ struct Asset {
   std::vector<Animation> animations;
   std::vector<std::string> extensions_used;  //!< extensionsUsed as stored in the file (Draco included)
   std::shared_ptr<const GltfDocument> document;  //!< null for static formats
+  //! Length of one file unit in metres as the file declares it (FBX
+  //! GlobalSettings UnitScaleFactor / 100, COLLADA <unit meter>); 0 when the
+  //! format has no such declaration (glTF is metres by definition; OBJ/PLY/
+  //! OFF/STL declare nothing). Positions in the Asset are already in metres.
+  double declared_unit_metres = 0;
+  //! Up and front axes as the file declares them ("+Y", "-Z", ...; FBX
+  //! GlobalSettings UpAxis/FrontAxis with their signs, COLLADA <up_axis>);
+  //! empty when undeclared. The Asset itself is already glTF's +Y up, +Z front.
+  std::string declared_up_axis;
+  std::string declared_front_axis;
 };
 
 }  // namespace dtx

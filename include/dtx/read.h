@@ -1,6 +1,7 @@
 #pragma once
 //! \file read.h
-//! Read stage: glTF 2.0 (.gltf/.glb, Draco, quantized, sparse) and static
+//! Read stage: glTF 2.0 (.gltf/.glb, Draco, quantized, sparse), FBX and
+//! COLLADA (.fbx/.dae via Assimp, converted to metres and +Y up) and static
 //! meshes (OBJ/PLY/OFF/STL via OpenMesh) into an Asset.
 
 #include <cstddef>
@@ -20,7 +21,10 @@ struct ReadOptions {
 };
 
 //! Reads any supported file, chosen by extension (case-insensitive): .gltf,
-//! .glb, .obj, .ply, .off, .stl. glTF keeps its scene graph, skins and
+//! .glb, .fbx, .dae, .obj, .ply, .off, .stl. FBX and COLLADA give the same
+//! Asset as glTF (nodes, skins, blend shapes as morph targets, node and
+//! blend-shape weight animation, one Animation per take), in metres and +Y up
+//! (Asset::declared_* keep what the file declared). glTF keeps its scene graph, skins and
 //! animations, with Draco/quantized/sparse data decoded, and the normalized
 //! document for the writer (Asset::document); a static mesh becomes one node,
 //! one mesh, one primitive, with no document. Safe to call from several

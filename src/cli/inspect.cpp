@@ -40,14 +40,21 @@ nlohmann::json inspect_json(const Asset& a) {
     if (n.skin >= 0) jn["skin"] = n.skin;
     nodes.push_back(jn);
   }
-  return {{"file", a.path},   {"format", a.format}, {"meshes", meshes},
-          {"skins", skins},   {"animations", anims}, {"nodes", nodes},
-          {"extensionsUsed", a.extensions_used}};
+  json out = {{"file", a.path},   {"format", a.format}, {"meshes", meshes},
+              {"skins", skins},   {"animations", anims}, {"nodes", nodes},
+              {"extensionsUsed", a.extensions_used}};
+  if (a.declared_unit_metres > 0) out["declaredUnitMetres"] = a.declared_unit_metres;
+  if (!a.declared_up_axis.empty()) out["declaredUpAxis"] = a.declared_up_axis;
+  if (!a.declared_front_axis.empty()) out["declaredFrontAxis"] = a.declared_front_axis;
+  return out;
 }
 
 std::string inspect_text(const Asset& a) {
   std::ostringstream s;
   s << a.path << " (" << a.format << ")\n";
+  if (a.declared_unit_metres > 0 || !a.declared_up_axis.empty())
+    s << "declared: 1 unit = " << a.declared_unit_metres << " m, up " << a.declared_up_axis << ", front "
+      << a.declared_front_axis << " (read as metres, +Y up)\n";
   long nv = 0, nf = 0;
   for (std::size_t i = 0; i < a.meshes.size(); ++i) {
     const Mesh& m = a.meshes[i];

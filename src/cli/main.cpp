@@ -35,9 +35,9 @@ extern "C" void on_signal(int sig) {
 }
 
 void add_retarget_options(CLI::App* c, dtx::RetargetSettings& s) {
-  c->add_option("SOURCE", s.source, "source animation: glTF/GLB (morph or skinned) or reference OBJ/PLY/OFF")
+  c->add_option("SOURCE", s.source, "source animation: glTF/GLB, FBX or COLLADA (morph or skinned) or reference OBJ/PLY/OFF")
       ->required();
-  c->add_option("TARGET", s.target, "target mesh: glTF/GLB or OBJ/PLY/OFF/STL")->required();
+  c->add_option("TARGET", s.target, "target mesh: glTF/GLB, FBX, COLLADA or OBJ/PLY/OFF/STL")->required();
   c->add_option("-o,--output", s.output, "output .glb or .gltf")->required();
   c->add_option("--source-frames", s.source_frames, "posed meshes of a static source, in frame order");
   c->add_option("--markers", s.markers, "markers file (JSON or .cons) for a source and target of different topology");
@@ -66,6 +66,28 @@ void add_retarget_options(CLI::App* c, dtx::RetargetSettings& s) {
       ->check(CLI::NonNegativeNumber);
 }
 
+//! `convert`: self-transfer (the source onto itself) under the name users look
+//! for; the output options of `retarget`, the same nodes on both sides.
+void add_convert_options(CLI::App* c, dtx::RetargetSettings& s) {
+  c->add_option("SOURCE", s.source, "animated FBX, COLLADA or glTF/GLB (skinned, blend shapes, node animation)")
+      ->required();
+  c->add_option("-o,--output", s.output, "output .glb or .gltf")->required();
+  c->add_option("--frames-obj", s.frames_obj, "also write every frame as an OBJ into this folder");
+  c->add_option("--animation", s.animations, "clip to convert, by name or index (repeatable; default all)");
+  c->add_option("--node", s.source_nodes, "node(s) whose meshes to convert (default: every mesh)");
+  c->add_option("--fps", s.fps, "sample clips at this rate instead of at their keyframe times")
+      ->check(CLI::NonNegativeNumber);
+  c->add_option("--mode", s.mode, "frames: one morph target per frame; targets: one per source morph target")
+      ->check(CLI::IsMember({"auto", "frames", "targets"}));
+  c->add_option("--interpolation", s.interpolation, "weights interpolation between frames (frames mode)")
+      ->check(CLI::IsMember({"linear", "step"}));
+  c->add_flag("--quantize", s.quantize, "write KHR_mesh_quantization morph deltas");
+  c->add_option("--max-error", s.max_error,
+                "replace per-frame targets by a smaller basis reproducing every frame within this fraction "
+                "of the bounding-box diagonal")
+      ->check(CLI::NonNegativeNumber);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -89,6 +111,13 @@ int main(int argc, char** argv) {
   add_retarget_options(retarget, rs);
   retarget->add_option("--report", report_path, "write a JSON report (schemas/report.schema.json)");
 
+  dtx::RetargetSettings cvs;
+  auto* convert = app.add_subcommand("convert", "convert an animation (FBX, COLLADA, glTF) to glTF morph-target animation")
+                      ->footer("Example:\n  dtx convert character.fbx -o character.glb\n"
+                               "  dtx convert face.fbx --mode targets -o face.glb   # blend shapes as named morph targets");
+  add_convert_options(convert, cvs);
+  convert->add_option("--report", report_path, "write a JSON report (schemas/report.schema.json)");
+
   dtx::CorrespondSettings cs;
   auto* correspond = app.add_subcommand("correspond", "compute a triangle correspondence from markers")
                          ->footer("Example:\n  dtx correspond horse.obj camel.obj --markers horse-camel.cons -o horse-camel.dtxcorr");
@@ -107,7 +136,7 @@ int main(int argc, char** argv) {
   bool inspect_as_json = false;
   auto* inspect = app.add_subcommand("inspect", "print the meshes, skins and animations of a file")
                       ->footer("Example:\n  dtx inspect CesiumMan.glb --json");
-  inspect->add_option("FILE", inspect_file, "glTF/GLB or OBJ/PLY/OFF/STL")->required();
+  inspect->add_option("FILE", inspect_file, "glTF/GLB, FBX, COLLADA or OBJ/PLY/OFF/STL")->required();
   inspect->add_flag("--json", inspect_as_json, "machine-readable output");
   inspect->add_option("--report", report_path, "write a JSON report");
 
@@ -163,6 +192,10 @@ int main(int argc, char** argv) {
       report.counts["animations"] = static_cast<double>(asset.animations.size());
     } else if (*retarget) {
       report = dtx::retarget(rs, diag);
+    } else if (*convert) {
+      cvs.target = cvs.source;
+      cvs.target_nodes = cvs.source_nodes;
+      report = dtx::retarget(cvs, diag);
     } else if (*correspond) {
       report = dtx::correspond(cs, diag);
     } else if (*preview) {

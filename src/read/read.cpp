@@ -5,6 +5,7 @@
 #include <filesystem>
 
 #include "dtx/error.h"
+#include "read/assimp_reader.h"
 #include "read/gltf_reader.h"
 #include "read/static_mesh.h"
 
@@ -28,9 +29,10 @@ bool is_static_format(const std::string& ext) {
 Asset read_asset(const std::string& path, Diagnostics& diag, const ReadOptions& options) {
   const std::string ext = lower_extension(path);
   if (ext == "gltf" || ext == "glb") return read_gltf(path, ext, diag, options);
+  if (ext == "fbx" || ext == "dae") return read_assimp(path, ext, diag, options);
   if (!is_static_format(ext))
     throw UnsupportedError(path + ": unsupported file type '." + ext +
-                           "' (expected .gltf, .glb, .obj, .ply, .off or .stl)");
+                           "' (expected .gltf, .glb, .fbx, .dae, .obj, .ply, .off or .stl)");
   TriMesh mesh = read_static_mesh(path, ext, diag, options);
   Asset asset;
   asset.path = path;
@@ -53,8 +55,8 @@ Asset read_asset(const std::string& path, Diagnostics& diag, const ReadOptions& 
 
 TriMesh read_mesh(const std::string& path, Diagnostics& diag, const ReadOptions& options) {
   const std::string ext = lower_extension(path);
-  if (ext == "gltf" || ext == "glb")
-    throw UnsupportedError(path + ": read_mesh reads static meshes (OBJ/PLY/OFF/STL); use read_asset for glTF");
+  if (ext == "gltf" || ext == "glb" || ext == "fbx" || ext == "dae")
+    throw UnsupportedError(path + ": read_mesh reads static meshes (OBJ/PLY/OFF/STL); use read_asset for glTF, FBX and COLLADA");
   if (!is_static_format(ext))
     throw UnsupportedError(path + ": unsupported file type '." + ext + "' (expected .obj, .ply, .off or .stl)");
   return read_static_mesh(path, ext, diag, options);

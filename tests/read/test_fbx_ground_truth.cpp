@@ -1,0 +1,146 @@
+// FBX through Assimp against the exporting tools' own frames
+// (tests/data/fbx/README.md): every row of that table either matches its
+// reference OBJ within 1e-4 of the bounding-box diagonal, or is refused with
+// the reason (and listed as a known gap in docs/reading.md).
+//
+// How frames are compared: the OBJs are welded (one vertex per position),
+// dtx's posed mesh is not (FBX polygon-vertex split). After converting dtx's
+// positions back by the file's declared units and axes, every OBJ vertex must
+// have a dtx vertex within the tolerance and every dtx vertex an OBJ vertex,
+// and dtx's positions welded at 1e-6 of the diagonal must number exactly the
+// OBJ's vertices: the same point set, so the same posed surface.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "dtx/error.h"
+#include "dtx/read.h"
+#include "dtx/sample.h"
+#include "read/expect_error.h"
+
+namespace {
+
+std::string fbx(const std::string& name) { return std::string(DTX_TEST_DATA) + "/fbx/" + name; }
+
+struct Frame {
+  double time;  // seconds into the clip
+  std::string obj;
+};
+
+struct Row {
+  std::string file;
+  std::string clip;
+  double unit_metres;  // declared (GlobalSettings UnitScaleFactor / 100)
+  std::string up;      // declared UpAxis
+  std::vector<Frame> frames;
+};
+
+// Max distance from each point of A to its nearest point of B.
+double one_sided(const dtx::Points& A, const dtx::Points& B) {
+  double worst = 0;
+  for (Eigen::Index i = 0; i < A.rows(); ++i) {
+    double best = INFINITY;
+    for (Eigen::Index j = 0; j < B.rows(); ++j) best = std::min(best, (A.row(i) - B.row(j)).squaredNorm());
+    worst = std::max(worst, std::sqrt(best));
+  }
+  return worst;
+}
+
+long distinct(const dtx::Points& V, double tol) {
+  std::vector<Eigen::RowVector3d> kept;
+  for (Eigen::Index i = 0; i < V.rows(); ++i) {
+    bool seen = false;
+    for (const auto& k : kept) seen = seen || (V.row(i) - k).norm() <= tol;
+    if (!seen) kept.push_back(V.row(i));
+  }
+  return long(kept.size());
+}
+
+void check_row(const Row& row) {
+  INFO(row.file << " clip '" << row.clip << "'");
+  dtx::Diagnostics diag;
+  const dtx::Asset asset = dtx::read_asset(fbx(row.file), diag);
+  CHECK(asset.format == "fbx");
+  CHECK(asset.declared_unit_metres == Approx(row.unit_metres));
+  CHECK(asset.declared_up_axis == row.up);
+  int clip = -1;
+  for (std::size_t a = 0; a < asset.animations.size(); ++a)
+    if (asset.animations[a].name == row.clip) clip = int(a);
+  REQUIRE(clip >= 0);
+  const dtx::SceneMesh scene = dtx::scene_mesh(asset);
+  dtx::SampleOptions so;
+  so.fps = 0;  // at the keyframes: these exporters bake one key per frame
+  const std::vector<dtx::Clip> clips = dtx::sample_animations(asset, scene, {clip}, so, diag);
+  REQUIRE(clips.size() == 1);
+  for (const Frame& f : row.frames) {
+    INFO("t = " << f.time << " s, reference " << f.obj);
+    int k = -1;
+    for (std::size_t i = 0; i < clips[0].times.size(); ++i)
+      if (std::abs(clips[0].times[i] - f.time) < 1e-6) k = int(i);
+    REQUIRE(k >= 0);
+    // back to the file's units and axes: these files declare +Y up, so only the unit scale
+    REQUIRE(row.up == "+Y");
+    const dtx::Points posed = clips[0].frames[std::size_t(k)] / row.unit_metres;
+    const dtx::TriMesh ref = dtx::read_mesh(fbx(f.obj), diag);
+    const double tol = 1e-4 * dtx::bbox_diagonal(ref.V);
+    const double to_ref = one_sided(ref.V, posed), to_dtx = one_sided(posed, ref.V);
+    INFO("OBJ->dtx " << to_ref / dtx::bbox_diagonal(ref.V) << ", dtx->OBJ " << to_dtx / dtx::bbox_diagonal(ref.V)
+                     << " of the diagonal");
+    CHECK(to_ref <= tol);
+    CHECK(to_dtx <= tol);
+    CHECK(distinct(posed, 1e-6 * dtx::bbox_diagonal(ref.V)) == ref.V.rows());
+  }
+}
+
+}  // namespace
+
+TEST_CASE("fbx ground truth: Blender 2.79 skinned sausage, three takes", "[read][fbx]") {
+  for (const Row& row : std::vector<Row>{
+           {"blender_279_sausage_7400_binary.fbx", "Skeleton|Base", 1.0, "+Y", {{0.0, "blender_279_sausage_base_0.obj"}}},
+           {"blender_279_sausage_7400_binary.fbx", "Skeleton|Spin", 1.0, "+Y", {{15 / 24.0, "blender_279_sausage_spin_15.obj"}}},
+           {"blender_279_sausage_7400_binary.fbx", "Skeleton|Wiggle", 1.0, "+Y", {{20 / 24.0, "blender_279_sausage_wiggle_20.obj"}}},
+       })
+    check_row(row);
+}
+
+TEST_CASE("fbx ground truth: Maya skinned sausage, one take and three takes", "[read][fbx]") {
+  check_row({"maya_game_sausage_7500_binary_wiggle.fbx", "wiggle", 0.01, "+Y",
+             {{10 / 24.0, "maya_game_sausage_wiggle_10.obj"}, {18 / 24.0, "maya_game_sausage_wiggle_18.obj"}}});
+  // The table gives file times (spin 27/24 and 35/24, deform 48/24 and 55/24);
+  // Assimp starts every take at 0, so they are read relative to the take's
+  // first frame (spin at frame 20, deform at frame 40: the OBJs' names).
+  check_row({"maya_game_sausage_7500_binary_combined.fbx", "wiggle", 0.01, "+Y",
+             {{10 / 24.0, "maya_game_sausage_wiggle_10.obj"}, {18 / 24.0, "maya_game_sausage_wiggle_18.obj"}}});
+  check_row({"maya_game_sausage_7500_binary_combined.fbx", "spin", 0.01, "+Y",
+             {{7 / 24.0, "maya_game_sausage_spin_7.obj"}, {15 / 24.0, "maya_game_sausage_spin_15.obj"}}});
+  check_row({"maya_game_sausage_7500_binary_combined.fbx", "deform", 0.01, "+Y",
+             {{8 / 24.0, "maya_game_sausage_deform_8.obj"}, {15 / 24.0, "maya_game_sausage_deform_15.obj"}}});
+}
+
+TEST_CASE("fbx ground truth: Blender 4.4 blend-shape weight animation", "[read][fbx]") {
+  check_row({"blender440_shape_weight_anim_7400_binary.fbx", "Cube|Action", 1.0, "+Y",
+             {{5 / 24.0, "blender440_shape_weight_anim_5.obj"},
+              {15 / 24.0, "blender440_shape_weight_anim_15.obj"},
+              {25 / 24.0, "blender440_shape_weight_anim_25.obj"}}});
+  dtx::Diagnostics diag;
+  const dtx::Asset a = dtx::read_asset(fbx("blender440_shape_weight_anim_7400_binary.fbx"), diag);
+  REQUIRE(a.meshes.size() == 1);
+  CHECK(a.meshes[0].target_names == std::vector<std::string>{"Key", "Side"});
+}
+
+TEST_CASE("fbx ground truth: refused rows say which feature and why", "[read][fbx]") {
+  dtx::Diagnostics diag;
+  // Maya in-between blend shapes: Assimp 5.2 gives the in-between shapes
+  // without their full weights (and keys them by channel, not by shape).
+  dtx_test::require_throws_with<dtx::UnsupportedError>(
+      [&] { dtx::read_asset(fbx("maya_blend_inbetween_7500_binary.fbx"), diag); },
+      "blend-shape channel 'KeyBlend.LiftTop' has 2 shapes (in-between blend shapes)");
+  dtx_test::require_throws_with<dtx::UnsupportedError>(
+      [&] { dtx::read_asset(fbx("maya_blend_inbetween_7500_binary.fbx"), diag); }, "node 'pCube1'");
+  // 3ds Max 7 files are FBX 5000, which Assimp 5.2 does not read.
+  for (const char* f : {"max7_blend_cube_5000_binary.fbx", "max7_skin_5000_binary.fbx"})
+    dtx_test::require_throws_with<dtx::UnsupportedError>([&] { dtx::read_asset(fbx(f), diag); },
+                                                          std::string(f) + ": FBX version 5000");
+}
