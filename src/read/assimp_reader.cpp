@@ -36,14 +36,143 @@ std::string head_of(const std::string& path, std::size_t bytes) {
 int fbx_version(const std::string& head) {
   static const char kMagic[] = "Kaydara FBX Binary  ";
   if (head.size() >= 27 && head.compare(0, sizeof kMagic - 1, kMagic) == 0) {
-    std::uint32_t v = 0;
-    std::memcpy(&v, head.data() + 23, 4);  // little-endian on every platform Debian builds dtx for
+    // FBXHeaderExtension's FBXVersion (an 'I' property after the record
+    // name), which is what exporters and Assimp call the version; the header's
+    // own number (bytes 23..26) lags behind in old files (3000 for FBX 5000).
+    std::uint32_t v = 0;  // little-endian on every platform Debian builds dtx for
+    const auto at = head.find("FBXVersion");
+    if (at != std::string::npos && at + 15 <= head.size() && head[at + 10] == 'I') {
+      std::memcpy(&v, head.data() + at + 11, 4);
+      return int(v);
+    }
+    std::memcpy(&v, head.data() + 23, 4);
     return int(v);
   }
   std::smatch m;
   static const std::regex kAscii(R"(FBXVersion:\s*(\d+))");
   if (std::regex_search(head, m, kAscii)) return std::stoi(m[1].str());
   return 0;
+}
+
+constexpr double kFbxTicksPerSecond = 46186158000.0;
+
+//! LocalStart of every FBX AnimationStack, by take name, in seconds: Assimp
+//! gives keys relative to it and drops it, so the reader puts it back (clips
+//! keep the file's own times). Binary: a walk over the record tree (Objects >
+//! AnimationStack > Properties70 > P "LocalStart"); ASCII: the same records
+//! as text. Empty when the file has none (then Assimp's times stand).
+struct FbxFacts {
+  std::map<std::string, double> take_starts;  //!< AnimationStack LocalStart, seconds
+  std::map<std::string, int> inherit_type;    //!< Model InheritType (0 RrSs, 1 RSrs, 2 Rrs)
+};
+
+FbxFacts fbx_facts(const std::string& path) {
+  FbxFacts facts;
+  std::map<std::string, double>& starts = facts.take_starts;
+  std::ifstream in(path, std::ios::binary);
+  const std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  static const char kMagic[] = "Kaydara FBX Binary  ";
+  if (data.size() >= 27 && data.compare(0, sizeof kMagic - 1, kMagic) == 0) {
+    std::uint32_t version = 0;
+    std::memcpy(&version, data.data() + 23, 4);
+    const bool wide = version >= 7500;
+    const std::size_t head = wide ? 25 : 13;
+    auto u = [&](std::size_t at, bool w) -> std::uint64_t {
+      if (at + (w ? 8 : 4) > data.size()) return 0;
+      if (w) {
+        std::uint64_t v;
+        std::memcpy(&v, data.data() + at, 8);
+        return v;
+      }
+      std::uint32_t v;
+      std::memcpy(&v, data.data() + at, 4);
+      return v;
+    };
+    struct Record {
+      std::size_t props, children, end;
+      std::uint64_t nprops;
+      std::string name;
+    };
+    auto record = [&](std::size_t at, Record& r) {
+      if (at + head > data.size()) return false;
+      r.end = std::size_t(u(at, wide));
+      r.nprops = u(at + (wide ? 8 : 4), wide);
+      const std::size_t plen = std::size_t(u(at + (wide ? 16 : 8), wide));
+      const std::size_t nlen = std::uint8_t(data[at + head - 1]);
+      if (r.end == 0 || r.end > data.size() || r.end <= at) return false;
+      r.name = data.substr(at + head, nlen);
+      r.props = at + head + nlen;
+      r.children = r.props + plen;
+      return r.children <= r.end;
+    };
+    // Properties as strings ('S') and integers ('L', 'I'); arrays skipped.
+    auto props = [&](const Record& r, std::vector<std::string>& strs, std::vector<long long>& ints) {
+      std::size_t at = r.props;
+      for (std::uint64_t i = 0; i < r.nprops && at < r.children; ++i) {
+        const char t = data[at++];
+        switch (t) {
+          case 'S': case 'R': {
+            const std::size_t n = std::size_t(u(at, false));
+            strs.push_back(data.substr(at + 4, std::min(n, data.size() - std::min(data.size(), at + 4))));
+            at += 4 + n;
+            break;
+          }
+          case 'L': { long long v; std::memcpy(&v, data.data() + at, 8); ints.push_back(v); at += 8; break; }
+          case 'I': { std::int32_t v; std::memcpy(&v, data.data() + at, 4); ints.push_back(v); at += 4; break; }
+          case 'Y': at += 2; break;
+          case 'C': at += 1; break;
+          case 'F': at += 4; break;
+          case 'D': at += 8; break;
+          case 'f': case 'd': case 'l': case 'i': case 'b': at += 12 + std::size_t(u(at + 8, false)); break;
+          default: return;
+        }
+      }
+    };
+    auto children = [&](std::size_t from, std::size_t end, auto&& visit) {
+      Record r;
+      for (std::size_t at = from; at < end && record(at, r); at = r.end) visit(r);
+    };
+    children(27, data.size(), [&](const Record& top) {
+      if (top.name != "Objects") return;
+      children(top.children, top.end, [&](const Record& obj) {
+        if (obj.name != "AnimationStack" && obj.name != "Model") return;
+        std::vector<std::string> strs;
+        std::vector<long long> ints;
+        props(obj, strs, ints);
+        if (strs.empty()) return;
+        const std::string name = strs[0].substr(0, strs[0].find('\0'));  // "name\0\1AnimStack"
+        children(obj.children, obj.end, [&](const Record& p70) {
+          if (p70.name != "Properties70") return;
+          children(p70.children, p70.end, [&](const Record& p) {
+            std::vector<std::string> ps;
+            std::vector<long long> pi;
+            props(p, ps, pi);
+            if (ps.empty() || pi.empty()) return;
+            if (obj.name == "AnimationStack" && ps[0] == "LocalStart") starts[name] = double(pi.back()) / kFbxTicksPerSecond;
+            if (obj.name == "Model" && ps[0] == "InheritType") facts.inherit_type[name] = int(pi.back());
+          });
+        });
+      });
+    });
+    return facts;
+  }
+  static const std::regex kStack(R"re(AnimationStack:\s*-?\d+\s*,\s*"(?:AnimStack::)?([^"]*)"[^{]*\{)re");
+  static const std::regex kStart(R"re(P:\s*"LocalStart"\s*,[^\n]*,\s*(-?\d+)\s*\n)re");
+  for (auto it = std::sregex_iterator(data.begin(), data.end(), kStack); it != std::sregex_iterator(); ++it) {
+    const std::size_t body = std::size_t(it->position(0) + it->length(0));
+    const std::string block = data.substr(body, data.find("\n\t}", body) - body);
+    std::smatch m;
+    if (std::regex_search(block, m, kStart)) starts[(*it)[1].str()] = std::stod(m[1].str()) / kFbxTicksPerSecond;
+  }
+  static const std::regex kModel(R"re(Model:\s*-?\d+\s*,\s*"(?:Model::)?([^"]*)"[^{]*\{)re");
+  static const std::regex kInherit(R"re(P:\s*"InheritType"\s*,[^\n]*,\s*(\d+)\s*\n)re");
+  for (auto it = std::sregex_iterator(data.begin(), data.end(), kModel); it != std::sregex_iterator(); ++it) {
+    const std::size_t body = std::size_t(it->position(0) + it->length(0));
+    const std::string block = data.substr(body, data.find("\n\t}", body) - body);
+    std::smatch m;
+    if (std::regex_search(block, m, kInherit)) facts.inherit_type[(*it)[1].str()] = std::stoi(m[1].str());
+  }
+  return facts;
 }
 
 std::string axis_name(int axis, int sign) {
@@ -418,6 +547,8 @@ class AssimpConverter {
   }
 
   // -- animations
+  FbxFacts fbx;  //!< what Assimp drops: take starts, inherit types
+
   template <class Key, class F>
   Channel keys(int node, AnimPath path, const Key* k, unsigned n, double tps, int cols, F value,
                const std::string& what) const {
@@ -427,7 +558,7 @@ class AssimpConverter {
     c.interpolation = Interpolation::Linear;
     std::vector<Eigen::VectorXd> rows;
     for (unsigned i = 0; i < n; ++i) {
-      const double t = k[i].mTime / tps;
+      const double t = k[i].mTime / tps + start_;
       if (!std::isfinite(t)) fail(what + ": key time is not finite");
       if (!c.input.empty() && !(t > c.input.back())) continue;  // Assimp repeats keys at shared times
       c.input.push_back(t);
@@ -450,6 +581,8 @@ class AssimpConverter {
         diag_.warn(file_ + ": " + awhat + ": no ticks per second given; key times read as seconds");
         tps = 1.0;
       }
+      auto st = fbx.take_starts.find(anim.name);
+      start_ = st != fbx.take_starts.end() ? st->second : 0.0;
       if (src.mNumMeshChannels > 0)
         unsupported(awhat + ": vertex (mesh) animation channels are not supported, only node and blend-shape weight animation");
       for (unsigned c = 0; c < src.mNumChannels; ++c) {
@@ -477,8 +610,31 @@ class AssimpConverter {
                                        }, what));
       }
       for (unsigned c = 0; c < src.mNumMorphMeshChannels; ++c) anim.channels.push_back(weights(src, c, tps, awhat, asset));
+      if (const std::string why = scale_inheritance_gap(anim, asset); !why.empty()) {
+        diag_.warn(file_ + ": " + awhat + " skipped: " + why);
+        continue;
+      }
       asset.animations.push_back(std::move(anim));
     }
+  }
+
+  //! Assimp composes every node as parent * child (FBX InheritType RSrs); a
+  //! child that does not inherit its parent's scale (InheritType Rrs: Maya's
+  //! segment scale compensation) under a parent this clip scales would move
+  //! wrongly, so the clip is refused with the nodes named.
+  std::string scale_inheritance_gap(const Animation& anim, const Asset& asset) const {
+    for (const Channel& c : anim.channels) {
+      if (c.path != AnimPath::Scale || ((c.output.array() - 1.0).abs() < 1e-6).all()) continue;
+      for (int child : asset.nodes[std::size_t(c.node)].children) {
+        auto it = fbx.inherit_type.find(asset.nodes[std::size_t(child)].name);
+        if (it != fbx.inherit_type.end() && it->second == 2)
+          return "it scales node '" + asset.nodes[std::size_t(c.node)].name + "', whose child '" +
+                 asset.nodes[std::size_t(child)].name +
+                 "' does not inherit that scale (FBX InheritType Rrs, Maya's segment scale compensation); "
+                 "Assimp 5.2 ignores the inherit type, so the clip's motion would be wrong";
+      }
+    }
+    return {};
   }
 
   //! A blend-shape weight track: Assimp names it "<node>*<mesh slot>" (FBX)
@@ -533,6 +689,7 @@ class AssimpConverter {
   Diagnostics& diag_;
   const ReadOptions& options_;
   Conversion conv_;
+  double start_ = 0;  // the animation being read: its take's start, seconds
   std::map<std::string, std::vector<int>> by_name_;
   std::vector<MeshRef> mesh_refs_;
   std::map<std::pair<const aiNode*, unsigned>, int> mesh_of_;
@@ -568,7 +725,7 @@ Asset read_assimp(const std::string& path, const std::string& ext, Diagnostics& 
   asset.path = path;
   asset.format = ext;
   AssimpConverter conv(*scene, path, ext, diag, options);
-  if (ext == "fbx") conv.fbx_conversion(asset);
+  if (ext == "fbx") conv.fbx_conversion(asset), conv.fbx = fbx_facts(path);
   else conv.collada_declaration(asset);
   conv.add_node(scene->mRootNode, -1, asset);
   asset.roots = {0};
