@@ -6,6 +6,7 @@
 #include <string>
 
 #include "dtx/read.h"
+#include "shared_data.h"
 
 int main(int argc, char** argv) {
   const int repeats = argc > 1 ? std::atoi(argv[1]) : 10;
@@ -18,6 +19,8 @@ int main(int argc, char** argv) {
                          "fbx/maya_game_sausage_7500_binary_combined.fbx",
                          "fbx/blender440_shape_weight_anim_7400_binary.fbx", "fbx/maya_blend_inbetween_7500_binary.fbx",
                          "fbx/max7_blend_cube_5000_binary.fbx", "fbx/max7_skin_5000_binary.fbx"};
+  for (const char* f : files)
+    if (!dtx_bench::have_shared_data("bench_read", {f})) return 0;
   for (const char* f : files) {
     dtx::Diagnostics diag;
     double best = 1e30, total = 0;
