@@ -57,7 +57,7 @@ TEST_CASE("collada: declared centimetres and Z up come out as metres, +Y up", "[
   for (const auto& w : want) {
     double best = 1e30;
     for (Eigen::Index i = 0; i < 3; ++i) best = std::min(best, (scene.mesh.V.row(i) - w).norm());
-    CHECK(best < 1e-9);
+    CHECK(best < 1e-6);  // Assimp computes in single precision
   }
   fs::remove(path);
 }
