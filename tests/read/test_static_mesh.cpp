@@ -176,6 +176,8 @@ TEST_CASE("read_mesh: malformed static meshes are refused", "[read][static][malf
       [&] { dtx::read_mesh(write_temp("noend.ply", "ply\nformat ascii 1.0\nelement vertex 3\n"), diag); },
       "no end_header");
   require_throws_with<dtx::UnsupportedError>([&] { dtx::read_mesh(write_temp("x.fbx", "abc"), diag); },
+                                             "use read_asset for glTF, FBX and COLLADA");
+  require_throws_with<dtx::UnsupportedError>([&] { dtx::read_mesh(write_temp("x.3ds", "abc"), diag); },
                                              "unsupported file type");
   dtx::ReadOptions small;
   small.max_elements = 2;
