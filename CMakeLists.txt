@@ -52,6 +52,7 @@ find_package(CHOLMOD REQUIRED)      # cmake/FindCHOLMOD.cmake (SuiteSparse 5 shi
 find_package(xxhash REQUIRED)       # cmake/Findxxhash.cmake (Debian ships only a .pc)
 find_package(PNG REQUIRED)
 find_package(Threads REQUIRED)
+find_package(assimp 5 REQUIRED)       # FBX and COLLADA reader (src/read/assimp_*)
 find_path(TINYGLTF_INCLUDE_DIR tiny_gltf.h REQUIRED)
 find_path(NANOFLANN_INCLUDE_DIR nanoflann.hpp REQUIRED)
 if(DTX_BUILD_CLI)
@@ -129,7 +130,7 @@ dtx_stage(core HEADERS atomic_file.h correspondence.h diagnostics.h error.h hash
           PRIVATE_LIBS xxhash::xxhash ${_json} DEFS DTX_VERSION_STRING="${PROJECT_VERSION}")
 target_compile_features(dtx_core PUBLIC cxx_std_20)
 dtx_stage(read HEADERS asset.h DEPS core
-          PRIVATE_INCLUDES ${TINYGLTF_INCLUDE_DIR} PRIVATE_LIBS draco::draco OpenMeshCore ${_json})
+          PRIVATE_INCLUDES ${TINYGLTF_INCLUDE_DIR} PRIVATE_LIBS draco::draco OpenMeshCore assimp::assimp ${_json})
 dtx_stage(prepare DEPS core)
 dtx_stage(sample DEPS read core)
 dtx_stage(correspond HEADERS correspondence_cache.h markers.h DEPS prepare core
