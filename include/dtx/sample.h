@@ -26,11 +26,22 @@ struct Instance {
   bool skinned = false;
 };
 
-//! All selected instances concatenated, in world space, in each primitive's
-//! own vertex order (not welded).
+//! All selected instances concatenated, in world space (the scene's frame, what
+//! a glTF viewer shows), in each primitive's own vertex order (not welded).
 struct SceneMesh {
+  //! The rest pose in world space: morph weights zero; unskinned instances
+  //! under their nodes' static world matrices; skinned instances by linear
+  //! blend skinning with every node at its static (rest) state, which is what
+  //! a viewer shows when no animation plays (not the bind pose).
   TriMesh mesh;
   std::vector<Instance> instances;
+  //! Per vertex (mesh.V.rows() entries): the affine map from the primitive's
+  //! stored POSITION space to world space at rest, so that
+  //! mesh.V.row(v) = rest_transform[v] * (stored position, 1). Unskinned: the
+  //! node's world matrix; skinned: the weight-blended joint matrices
+  //! (world(joint) * inverseBindMatrix) at rest. A displacement d in world
+  //! space is L^-1 d in stored space, L the left 3x3 block.
+  std::vector<Eigen::Matrix<double, 3, 4>> rest_transform;
 };
 
 struct MeshSelection {
@@ -39,9 +50,10 @@ struct MeshSelection {
   std::vector<std::string> nodes;
 };
 
-//! The rest pose: base positions (morph weights zero), skinned meshes at bind
-//! pose (positions as stored), unskinned meshes under their nodes' static
-//! world transforms. \throw UsageError if the selection names no such node
+//! The rest pose in world space (see SceneMesh): base positions (morph weights
+//! zero), skinned meshes skinned with the nodes' static state, unskinned
+//! meshes under their nodes' static world transforms.
+//! \throw UsageError if the selection names no such node; InputError on bad skins
 SceneMesh scene_mesh(const Asset& asset, const MeshSelection& selection = {});
 
 struct SampleOptions {
@@ -61,7 +73,16 @@ std::vector<Clip> sample_animations(const Asset& asset, const SceneMesh& scene,
                                     const std::vector<int>& animations, const SampleOptions& options,
                                     Diagnostics& diag);
 
-//! Rest pose with the given morph weights per mesh index (missing meshes: 0).
+//! The key times sample_animations uses for one animation: its keyframe times
+//! (fps 0) or uniform steps from the clip's start, always ending on the clip's
+//! end exactly; keys that single precision (glTF's float32 key times) cannot
+//! tell apart are merged, so the result is strictly increasing as float32 too.
+//! Cheap (no posing): callers check times before the work starts.
+//! \throw UsageError on a bad fps or animation index
+std::vector<double> sample_times(const Asset& asset, int animation, const SampleOptions& options);
+
+//! Rest pose (world space, as SceneMesh::mesh.V) with the given morph weights
+//! per mesh index (missing meshes: 0).
 Points pose_with_weights(const Asset& asset, const SceneMesh& scene,
                          const std::map<int, std::vector<double>>& weights);
 

@@ -140,8 +140,10 @@ void Poser::morph(const InstanceData& d, const std::vector<double>& w, Eigen::Ma
     if (w[t] != 0 && d.targets[t].size() > 0) p.noalias() += w[t] * d.targets[t];
 }
 
-void Poser::pose(const std::vector<NodeState>& state, Points& out) const {
+void Poser::pose(const std::vector<NodeState>& state, Points& out,
+                 std::vector<Eigen::Matrix<double, 3, 4>>* transforms) const {
   out.resize(vertices_, 3);
+  if (transforms) transforms->resize(static_cast<std::size_t>(vertices_));
   const std::vector<Eigen::Affine3d> world = world_transforms(asset_, state);
   Eigen::Matrix3Xd p;
   std::vector<Eigen::Matrix<double, 3, 4>> joint_matrix;
@@ -151,6 +153,9 @@ void Poser::pose(const std::vector<NodeState>& state, Points& out) const {
     if (d.skin < 0) {
       const Eigen::Affine3d& m = world[d.instance.node];
       for (Eigen::Index v = 0; v < p.cols(); ++v) out.row(first + v) = (m * p.col(v)).transpose();
+      if (transforms)
+        for (Eigen::Index v = 0; v < p.cols(); ++v)
+          (*transforms)[static_cast<std::size_t>(first + v)] = m.matrix().topRows<3>();
       continue;
     }
     // Joint matrices (glTF 2.0 skinning): world(joint) * inverseBindMatrix. The
@@ -166,21 +171,8 @@ void Poser::pose(const std::vector<NodeState>& state, Points& out) const {
       Eigen::Matrix<double, 3, 4> m = Eigen::Matrix<double, 3, 4>::Zero();
       for (int k = d.offset[v]; k < d.offset[v + 1]; ++k) m += d.weight[k] * joint_matrix[d.joint[k]];
       out.row(first + v) = (m.leftCols<3>() * p.col(v) + m.col(3)).transpose();
+      if (transforms) (*transforms)[static_cast<std::size_t>(first + v)] = m;
     }
-  }
-}
-
-void Poser::rest_with_weights(const std::vector<NodeState>& state, Points& out) const {
-  out.resize(vertices_, 3);
-  const std::vector<Eigen::Affine3d> world = world_transforms(asset_, state);
-  Eigen::Matrix3Xd p;
-  for (const InstanceData& d : data_) {
-    morph(d, state[d.instance.node].weights, p);
-    const Eigen::Index first = d.instance.first_vertex;
-    if (d.instance.skinned)
-      out.middleRows(first, p.cols()) = p.transpose();
-    else
-      for (Eigen::Index v = 0; v < p.cols(); ++v) out.row(first + v) = (world[d.instance.node] * p.col(v)).transpose();
   }
 }
 

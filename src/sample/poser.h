@@ -34,12 +34,10 @@ class Poser {
 
   //! Posed world-space positions of the whole scene mesh: morph targets, then
   //! linear blend skinning with world joint matrices (skinned instances) or
-  //! the node's world matrix (the others).
-  void pose(const std::vector<NodeState>& state, Points& out) const;
-
-  //! Rest pose (scene_mesh's definition) with the given morph weights per node:
-  //! skinned instances stay in bind space, the others take their node's world matrix.
-  void rest_with_weights(const std::vector<NodeState>& state, Points& out) const;
+  //! the node's world matrix (the others). With transforms, also each
+  //! vertex's affine map from stored to world space (see SceneMesh::rest_transform).
+  void pose(const std::vector<NodeState>& state, Points& out,
+            std::vector<Eigen::Matrix<double, 3, 4>>* transforms = nullptr) const;
 
  private:
   struct InstanceData {

@@ -20,6 +20,21 @@ const char* path_name(AnimPath p) {
   return "?";
 }
 
+// Drops keys that single precision (glTF key times are float32) cannot tell
+// from the key before, keeping the last key exactly: what remains is strictly
+// increasing as float32 too.
+void merge_float_keys(std::vector<double>& times) {
+  if (times.size() < 2) return;
+  const double end = times.back();
+  std::vector<double> out;
+  out.reserve(times.size());
+  for (std::size_t i = 0; i + 1 < times.size(); ++i)
+    if (out.empty() || static_cast<float>(times[i]) > static_cast<float>(out.back())) out.push_back(times[i]);
+  while (!out.empty() && !(static_cast<float>(end) > static_cast<float>(out.back()))) out.pop_back();
+  out.push_back(end);
+  times = std::move(out);
+}
+
 std::vector<double> clip_times(const std::string& label, const std::vector<const Channel*>& channels, double fps) {
   std::vector<double> times;
   if (channels.empty()) return {0.0};
@@ -32,20 +47,56 @@ std::vector<double> clip_times(const std::string& label, const std::vector<const
     if ((end - start) * fps > 1e7)
       throw UsageError(label + ": " + std::to_string((end - start) * fps) + " frames at " + std::to_string(fps) +
                        " fps; give a lower --fps");
-    // Uniform steps, then the end key itself (a step within rounding of it is dropped).
-    const double eps = 1e-9 * std::max(1.0, std::abs(end));
+    // Uniform steps, then the end key itself; steps that float32 cannot tell
+    // from a neighbour (the end included) are merged below.
     for (long i = 0;; ++i) {
       const double t = start + static_cast<double>(i) / fps;
-      if (t >= end - eps) break;
+      if (t >= end) break;
       times.push_back(t);
     }
     times.push_back(end);
-    return times;
+  } else {
+    for (const Channel* c : channels) times.insert(times.end(), c->input.begin(), c->input.end());
+    std::sort(times.begin(), times.end());
+    times.erase(std::unique(times.begin(), times.end()), times.end());
   }
-  for (const Channel* c : channels) times.insert(times.end(), c->input.begin(), c->input.end());
-  std::sort(times.begin(), times.end());
-  times.erase(std::unique(times.begin(), times.end()), times.end());
+  merge_float_keys(times);
   return times;
+}
+
+std::string animation_label(const std::string& where, const Asset& asset, int a) {
+  const Animation& anim = asset.animations[a];
+  return where + ": animation " + std::to_string(a) + (anim.name.empty() ? std::string() : " '" + anim.name + "'");
+}
+
+// The channels of animation a that sampling uses (the others warned about).
+std::vector<const Channel*> usable_channels(const Asset& asset, int a, const std::string& label,
+                                            const std::vector<NodeState>& rest, Diagnostics& diag) {
+  const Animation& anim = asset.animations[a];
+  std::vector<const Channel*> channels;
+  for (std::size_t ci = 0; ci < anim.channels.size(); ++ci) {
+    const Channel& c = anim.channels[ci];
+    const std::string what = label + " channel " + std::to_string(ci) + " (" + path_name(c.path) + ")";
+    if (c.node < 0 || c.node >= static_cast<int>(asset.nodes.size())) {
+      diag.warn(what + ": targets node " + std::to_string(c.node) + ", which does not exist; ignored");
+      continue;
+    }
+    if (const std::string problem = channel_problem(c); !problem.empty()) {
+      diag.warn(what + ": " + problem + "; ignored");
+      continue;
+    }
+    if (c.path != AnimPath::Weights && asset.nodes[c.node].matrix) {
+      diag.warn(what + ": node " + std::to_string(c.node) + " has a matrix, which glTF forbids animating; ignored");
+      continue;
+    }
+    if (c.path == AnimPath::Weights && c.output.cols() != static_cast<Eigen::Index>(rest[c.node].weights.size()))
+      diag.warn(what + ": " + std::to_string(c.output.cols()) + " weights per key for " +
+                std::to_string(rest[c.node].weights.size()) + " morph targets; extra values ignored");
+    channels.push_back(&c);
+  }
+  if (channels.empty()) diag.warn(label + ": no usable channels; sampled as one rest frame");
+
+  return channels;
 }
 
 }  // namespace
@@ -64,33 +115,10 @@ std::vector<Clip> sample_animations(const Asset& asset, const SceneMesh& scene, 
       throw UsageError(where + ": no animation " + std::to_string(a) + " (the file has " +
                        std::to_string(asset.animations.size()) + ")");
     const Animation& anim = asset.animations[a];
-    const std::string label = where + ": animation " + std::to_string(a) +
-                              (anim.name.empty() ? std::string() : " '" + anim.name + "'");
-    std::vector<const Channel*> channels;
-    for (std::size_t ci = 0; ci < anim.channels.size(); ++ci) {
-      const Channel& c = anim.channels[ci];
-      const std::string what = label + " channel " + std::to_string(ci) + " (" + path_name(c.path) + ")";
-      if (c.node < 0 || c.node >= static_cast<int>(asset.nodes.size())) {
-        diag.warn(what + ": targets node " + std::to_string(c.node) + ", which does not exist; ignored");
-        continue;
-      }
-      if (const std::string problem = channel_problem(c); !problem.empty()) {
-        diag.warn(what + ": " + problem + "; ignored");
-        continue;
-      }
-      if (c.path != AnimPath::Weights && asset.nodes[c.node].matrix) {
-        diag.warn(what + ": node " + std::to_string(c.node) + " has a matrix, which glTF forbids animating; ignored");
-        continue;
-      }
-      if (c.path == AnimPath::Weights && c.output.cols() != static_cast<Eigen::Index>(rest[c.node].weights.size()))
-        diag.warn(what + ": " + std::to_string(c.output.cols()) + " weights per key for " +
-                  std::to_string(rest[c.node].weights.size()) + " morph targets; extra values ignored");
-      channels.push_back(&c);
-    }
-    if (channels.empty()) diag.warn(label + ": no usable channels; sampled as one rest frame");
-
+    const std::string label = animation_label(where, asset, a);
+    const std::vector<const Channel*> channels = usable_channels(asset, a, label, rest, diag);
     Clip clip;
-    clip.name = anim.name;
+    clip.name = anim.name.empty() ? "animation_" + std::to_string(a) : anim.name;
     clip.animation = a;
     clip.times = clip_times(label, channels, options.fps);
     clip.frames.resize(clip.times.size());
@@ -119,6 +147,18 @@ std::vector<Clip> sample_animations(const Asset& asset, const SceneMesh& scene, 
   return clips;
 }
 
+std::vector<double> sample_times(const Asset& asset, int animation, const SampleOptions& options) {
+  const std::string where = asset.path.empty() ? std::string("sample_times") : asset.path;
+  if (!(options.fps >= 0) || !std::isfinite(options.fps))
+    throw UsageError("sample_times: fps must be a finite number >= 0 (got " + std::to_string(options.fps) + ")");
+  if (animation < 0 || animation >= static_cast<int>(asset.animations.size()))
+    throw UsageError(where + ": no animation " + std::to_string(animation) + " (the file has " +
+                     std::to_string(asset.animations.size()) + ")");
+  Diagnostics quiet;  // sample_animations reports the skipped channels
+  const std::string label = animation_label(where, asset, animation);
+  return clip_times(label, usable_channels(asset, animation, label, rest_state(asset), quiet), options.fps);
+}
+
 Points pose_with_weights(const Asset& asset, const SceneMesh& scene, const std::map<int, std::vector<double>>& weights) {
   const Poser poser(asset, scene);
   std::vector<NodeState> state = rest_state(asset);
@@ -130,7 +170,7 @@ Points pose_with_weights(const Asset& asset, const SceneMesh& scene, const std::
     for (std::size_t k = 0; k < s.weights.size() && k < it->second.size(); ++k) s.weights[k] = it->second[k];
   }
   Points out;
-  poser.rest_with_weights(state, out);
+  poser.pose(state, out);
   return out;
 }
 

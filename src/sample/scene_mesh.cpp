@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <set>
 
 #include "dtx/error.h"
@@ -45,7 +46,6 @@ SceneMesh scene_mesh(const Asset& asset, const MeshSelection& selection) {
     for (auto it = ch.rbegin(); it != ch.rend(); ++it) stack.push_back(*it);
   }
 
-  const std::vector<Eigen::Affine3d> world = world_transforms(asset, rest_state(asset));
   std::vector<char> used(selection.nodes.size(), 0);
   SceneMesh out;
   Eigen::Index nv = 0, nf = 0;
@@ -90,13 +90,15 @@ SceneMesh scene_mesh(const Asset& asset, const MeshSelection& selection) {
                            std::to_string(inst.vertex_count) + " vertices)");
         out.mesh.F(inst.first_triangle + f, k) = inst.first_vertex + v;
       }
-    // Skinned meshes rest at bind pose, as stored (glTF ignores the skinned node's transform).
-    if (inst.skinned)
-      out.mesh.V.middleRows(inst.first_vertex, inst.vertex_count) = prim.position;
-    else
-      for (Eigen::Index v = 0; v < prim.position.rows(); ++v)
-        out.mesh.V.row(inst.first_vertex + v) = (world[inst.node] * prim.position.row(v).transpose()).transpose();
   }
+  // World space at rest: every node at its static state, morph weights zero.
+  // Skinned instances go through linear blend skinning like any frame, so the
+  // rest pose and the animated frames share one frame (glTF ignores a skinned
+  // node's own transform; its joints carry the placement).
+  std::vector<NodeState> rest = rest_state(asset);
+  for (NodeState& s : rest) std::fill(s.weights.begin(), s.weights.end(), 0.0);
+  const Poser poser(asset, out);
+  poser.pose(rest, out.mesh.V, &out.rest_transform);
   return out;
 }
 

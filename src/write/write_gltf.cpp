@@ -68,21 +68,6 @@ std::vector<Eigen::Matrix4d> world_transforms(const tinygltf::Model& m) {
   return world;
 }
 
-void set_trs(tinygltf::Node& n, const Eigen::Matrix4d& M) {
-  Eigen::Matrix3d L = M.topLeftCorner<3, 3>();
-  Eigen::Vector3d s(L.col(0).norm(), L.col(1).norm(), L.col(2).norm());
-  if (L.determinant() < 0) s(0) = -s(0);
-  Eigen::Matrix3d R = L;
-  for (int c = 0; c < 3; ++c)
-    if (s(c) != 0) R.col(c) /= s(c);
-  Eigen::Quaterniond q(R);
-  q.normalize();
-  n.matrix.clear();
-  n.translation = {M(0, 3), M(1, 3), M(2, 3)};
-  n.rotation = {q.x(), q.y(), q.z(), q.w()};
-  n.scale = {s(0), s(1), s(2)};
-}
-
 // A glTF model from a static mesh asset: one primitive per Asset primitive,
 // POSITION, NORMAL (as read, or area-weighted), indices, a default material.
 tinygltf::Model model_from_static(const Asset& a) {
@@ -184,13 +169,20 @@ const char* interpolation_name(Interpolation i) {
   }
 }
 
-// One retargeted primitive placed by one output node.
+// One retargeted primitive placed by one output node. A world-space delta d
+// of vertex v is stored as inv(v) * d: the placement's linear part is one
+// matrix for a node-placed mesh, one per vertex for a skinned mesh that keeps
+// its rig (the blended joint matrices at rest), the identity for a skinned
+// mesh written without its rig (its base is rewritten as the world rest).
 struct Placed {
   int instance = -1;
   Eigen::Matrix3d Ainv = Eigen::Matrix3d::Identity();  // inverse linear part of the placement
-  Eigen::Vector3d t = Eigen::Vector3d::Zero();          // translation of the placement
   Eigen::Matrix3d A = Eigen::Matrix3d::Identity();
-  Eigen::MatrixXd position, normal, tangent;  // stored base attributes (local), normal/tangent may be empty
+  std::vector<Eigen::Matrix3d> Av, Avinv;  // per vertex (skinned, rig kept); empty: A for every vertex
+  bool world_base = false;                 // base attributes below are world space and replace the stored ones
+  Eigen::MatrixXd position, normal, tangent;  // base attributes, normal/tangent may be empty
+  const Eigen::Matrix3d& lin(Index v) const { return Av.empty() ? A : Av[std::size_t(v)]; }
+  const Eigen::Matrix3d& inv(Index v) const { return Avinv.empty() ? Ainv : Avinv[std::size_t(v)]; }
 };
 
 // The deltas of one morph target, rows in SceneMesh vertex order, each row in
@@ -249,6 +241,9 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
       throw UsageError(file + ": write_gltf: mesh " + std::to_string(inst.mesh) + " primitive " +
                        std::to_string(inst.primitive) + " vertex count does not match the scene mesh");
   }
+  if (sm.rest_transform.size() != std::size_t(V))
+    throw UsageError(file + ": write_gltf: the scene mesh has " + std::to_string(sm.rest_transform.size()) +
+                     " rest transforms for " + std::to_string(V) + " vertices (build it with scene_mesh)");
   if (opt.max_error < 0 || !std::isfinite(opt.max_error)) throw UsageError("write_gltf: max_error must be >= 0");
 
   std::vector<const Points*> shapes;
@@ -277,7 +272,10 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
         if (!c.frames[i].allFinite())
           throw UsageError("write_gltf: clip '" + c.name + "' frame " + std::to_string(i) + " is not finite");
         shapes.push_back(&c.frames[i]);
-        names.push_back(c.name + "/" + std::to_string(i));
+        std::string index = std::to_string(i);
+        const std::size_t width = std::max<std::size_t>(3, std::to_string(c.frames.size() - 1).size());
+        if (index.size() < width) index.insert(0, width - index.size(), '0');
+        names.push_back(c.name + "/frame_" + index);
       }
     }
   } else {
@@ -324,25 +322,48 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
     p.instance = int(i);
     if (!inst.skinned) {
       p.A = world[inst.node].topLeftCorner<3, 3>();
-      p.t = world[inst.node].topRightCorner<3, 1>();
       if (!(std::abs(p.A.determinant()) > 1e-300))
         throw UnsupportedError(file + ": node " + std::to_string(inst.node) +
                                " has a singular world transform; its mesh cannot carry morph targets");
       p.Ainv = p.A.inverse();
+    } else if (opt.keep_target_rig) {
+      // The joints stay at rest, so a vertex shows rest_transform * stored.
+      p.Av.resize(std::size_t(inst.vertex_count));
+      p.Avinv.resize(std::size_t(inst.vertex_count));
+      for (int v = 0; v < inst.vertex_count; ++v) {
+        p.Av[v] = sm.rest_transform[std::size_t(inst.first_vertex + v)].leftCols<3>();
+        if (!(std::abs(p.Av[v].determinant()) > 1e-300))
+          throw UnsupportedError(file + ": mesh " + std::to_string(inst.mesh) + " vertex " + std::to_string(v) +
+                                 " is skinned to a singular transform at rest; with --keep-target-rig it cannot "
+                                 "carry morph targets (write it without its rig)");
+        p.Avinv[v] = p.Av[v].inverse();
+      }
+    } else {
+      p.world_base = true;  // without its rig: the world rest becomes the stored base
     }
     const auto& prim = in.meshes[inst.mesh].primitives[inst.primitive];
     p.position = accessor_values(in, prim.attributes.at("POSITION"), file);
+    if (p.world_base) p.position = sm.mesh.V.middleRows(inst.first_vertex, inst.vertex_count);
     if (auto it = prim.attributes.find("NORMAL"); it != prim.attributes.end()) {
       p.normal = accessor_values(in, it->second, file);
       any_normals = true;
-      const Eigen::Matrix3d Nm = p.Ainv.transpose();
       for (int v = 0; v < inst.vertex_count; ++v) {
+        Eigen::Matrix3d Nm = p.inv(v).transpose();
+        if (p.world_base)
+          Nm = Eigen::Matrix3d(sm.rest_transform[std::size_t(inst.first_vertex + v)].leftCols<3>()).inverse().transpose();
         Eigen::Vector3d n = Nm * p.normal.row(v).transpose().head<3>();
-        if (n.norm() > 0) rest_normals.row(inst.first_vertex + v) = n.normalized();
+        if (n.norm() > 0 && std::isfinite(n.norm())) rest_normals.row(inst.first_vertex + v) = n.normalized();
       }
+      if (p.world_base) p.normal = rest_normals.middleRows(inst.first_vertex, inst.vertex_count);
       if (auto tt = prim.attributes.find("TANGENT"); tt != prim.attributes.end()) {
         p.tangent = accessor_values(in, tt->second, file);
         any_tangents = true;
+        if (p.world_base)
+          for (int v = 0; v < inst.vertex_count; ++v) {
+            const Eigen::Vector3d t =
+                sm.rest_transform[std::size_t(inst.first_vertex + v)].leftCols<3>() * p.tangent.row(v).head<3>().transpose();
+            if (t.norm() > 0 && std::isfinite(t.norm())) p.tangent.row(v).head<3>() = t.normalized().transpose();
+          }
       }
     }
   }
@@ -362,17 +383,17 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
       for (int v = 0; v < inst.vertex_count; ++v) {
         const Index g = inst.first_vertex + v;
         if ((shape.row(g) - sm.mesh.V.row(g)).cwiseAbs().maxCoeff() > zero_tol)
-          d.position.row(g) = (p.Ainv * (shape.row(g).transpose() - p.t)).transpose() - p.position.row(v);
+          d.position.row(g) = (p.inv(v) * (shape.row(g) - sm.mesh.V.row(g)).transpose()).transpose();
         if (p.normal.rows()) {
           const Eigen::Vector3d n0 = p.normal.row(v).transpose().head<3>();
           const Eigen::Vector3d nw = rest_normals.row(g).transpose();
           if (nw.squaredNorm() > 0 && !R[g].coeffs().isApprox(Eigen::Quaterniond::Identity().coeffs(), 1e-12)) {
-            Eigen::Vector3d n1 = p.A.transpose() * (R[g] * nw);
+            Eigen::Vector3d n1 = p.lin(v).transpose() * (R[g] * nw);
             n1 = n1.normalized() * n0.norm();
             d.normal.row(g) = (n1 - n0).transpose();
             if (p.tangent.rows()) {
               const Eigen::Vector3d t0 = p.tangent.row(v).transpose().head<3>();
-              Eigen::Vector3d t1 = p.Ainv * (R[g] * (p.A * t0));
+              Eigen::Vector3d t1 = p.inv(v) * (R[g] * (p.lin(v) * t0));
               if (t1.norm() > 0) t1 = t1.normalized() * t0.norm();
               d.tangent.row(g) = (t1 - t0).transpose();
             }
@@ -425,7 +446,7 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
         for (int v = 0; v < inst.vertex_count; ++v) {
           const Index g = inst.first_vertex + v;
           const Eigen::Vector3d b = basis.vectors.block(3 * g, j, 3, 1);
-          if (b.cwiseAbs().maxCoeff() > zero_tol) t.position.row(g) = (p.Ainv * b).transpose();
+          if (b.cwiseAbs().maxCoeff() > zero_tol) t.position.row(g) = (p.inv(v) * b).transpose();
         }
       }
       if (any_normals) {
@@ -600,45 +621,10 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
     }
   }
 
-  // -- skins: bind pose for kept rigs; quantization scale folded into the
-  //    inverse bind matrices (skinned node transforms are ignored)
+  // -- skins: kept rigs keep their joints at rest (the target's static node
+  //    state), so the shown rest is SceneMesh's; the quantization scale is
+  //    folded into the inverse bind matrices (skinned node transforms are ignored)
   std::map<int, double> skin_scale;  // output skin index -> scale
-  std::set<int> rig_skins;
-  if (opt.keep_target_rig)
-    for (auto& [om, info] : out_meshes)
-      if (info.skinned && out.nodes[info.node].skin >= 0) rig_skins.insert(out.nodes[info.node].skin);
-  if (!rig_skins.empty()) {
-    // joints' world transforms := inverse bind matrices, parents first
-    std::map<int, Eigen::Matrix4d> bind_world;
-    for (int s : rig_skins) {
-      const tinygltf::Skin& skin = in.skins.at(s);
-      Eigen::MatrixXd ibm;
-      if (skin.inverseBindMatrices >= 0) ibm = accessor_values(in, skin.inverseBindMatrices, file);
-      for (std::size_t j = 0; j < skin.joints.size(); ++j) {
-        Eigen::Matrix4d M = Eigen::Matrix4d::Identity();
-        if (ibm.rows() > Index(j))
-          for (int c = 0; c < 4; ++c)
-            for (int r = 0; r < 4; ++r) M(r, c) = ibm(Index(j), c * 4 + r);
-        if (!bind_world.count(skin.joints[j])) bind_world[skin.joints[j]] = M.inverse();
-      }
-    }
-    const std::vector<int> parent = parents_of(out);
-    std::vector<Eigen::Matrix4d> new_world(out.nodes.size());
-    std::vector<int> state(out.nodes.size(), 0);
-    std::function<const Eigen::Matrix4d&(int)> get = [&](int i) -> const Eigen::Matrix4d& {
-      if (state[i]) return new_world[i];
-      state[i] = 1;
-      const Eigen::Matrix4d P = parent[i] >= 0 ? get(parent[i]) : Eigen::Matrix4d::Identity();
-      if (auto it = bind_world.find(i); it != bind_world.end()) {
-        new_world[i] = it->second;
-        set_trs(out.nodes[i], P.inverse() * it->second);
-      } else {
-        new_world[i] = P * node_local(out.nodes[i]);
-      }
-      return new_world[i];
-    };
-    for (std::size_t i = 0; i < out.nodes.size(); ++i) get(int(i));
-  }
   if (quantize) {
     for (auto& [om, info] : out_meshes) {
       const double s = info.scale;
@@ -776,9 +762,14 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
       }
       for (auto& [name, acc] : p.attributes) {
         if (drop_rig && (starts_with(name, "JOINTS_") || starts_with(name, "WEIGHTS_"))) continue;
+        const Placed* wb = inst_index >= 0 && placed[inst_index].world_base ? &placed[inst_index] : nullptr;
         if (name == "POSITION") {
-          Eigen::MatrixXd P = accessor_values(in, acc, file) / s;
+          Eigen::MatrixXd P = (wb ? wb->position : accessor_values(in, acc, file)) / s;
           attrs[name] = bb.add_floats(P, TINYGLTF_TYPE_VEC3, TINYGLTF_TARGET_ARRAY_BUFFER, true);
+        } else if (wb && name == "NORMAL" && wb->normal.rows()) {
+          attrs[name] = bb.add_floats(wb->normal.leftCols(3), TINYGLTF_TYPE_VEC3, TINYGLTF_TARGET_ARRAY_BUFFER, false);
+        } else if (wb && name == "TANGENT" && wb->tangent.rows() && wb->tangent.cols() == 4) {
+          attrs[name] = bb.add_floats(wb->tangent, TINYGLTF_TYPE_VEC4, TINYGLTF_TARGET_ARRAY_BUFFER, false);
         } else if (weight_sets && starts_with(name, "WEIGHTS_")) {
           const int k = std::stoi(name.substr(8));
           attrs[name] = bb.add_floats(weights.middleCols(4 * k, 4), TINYGLTF_TYPE_VEC4, TINYGLTF_TARGET_ARRAY_BUFFER,
