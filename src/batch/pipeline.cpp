@@ -3,6 +3,7 @@
 
 #include "dtx/pipeline.h"
 
+#include <cmath>
 #include <filesystem>
 #include <functional>
 #include <future>
@@ -165,7 +166,7 @@ Frames gather_frames(const RetargetSettings& s, const Side& src, Diagnostics& di
     }
     for (int ai : anims) {
       Animation an;
-      an.name = a.animations[ai].name;
+      an.name = a.animations[ai].name.empty() ? "animation_" + std::to_string(ai) : a.animations[ai].name;
       for (const Channel& c : a.animations[ai].channels)
         if (c.path == AnimPath::Weights && c.node >= 0 && a.nodes[c.node].mesh == mesh) an.channels.push_back(c);
       if (!an.channels.empty()) fr.weight_animations.push_back(std::move(an));
@@ -187,6 +188,21 @@ Frames gather_frames(const RetargetSettings& s, const Side& src, Diagnostics& di
   return fr;
 }
 
+// The writer stores key times as float32: refuse times it could not store
+// now, before the correspondence and the transfer, not after them.
+void check_key_times(const RetargetSettings& s, const Frames& fr) {
+  auto check = [&](const std::vector<double>& t, const std::string& what) {
+    for (std::size_t i = 0; i < t.size(); ++i)
+      if (!std::isfinite(t[i]) || (i > 0 && !(static_cast<float>(t[i]) > static_cast<float>(t[i - 1]))))
+        throw InputError(s.source + ": " + what + ": key " + std::to_string(i) + " at " + std::to_string(t[i]) +
+                         " s does not follow key " + std::to_string(i ? i - 1 : 0) +
+                         " in single precision (glTF key times are float32)");
+  };
+  for (const OutputClip& c : fr.clips) check(c.times, "clip '" + c.name + "'");
+  for (const Animation& a : fr.weight_animations)
+    for (const Channel& c : a.channels) check(c.input, "animation '" + a.name + "'");
+}
+
 std::string settings_key(double threshold) { return "threshold=" + std::to_string(threshold); }
 
 }  // namespace
@@ -201,6 +217,27 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
   // read + prepare
   Side src = detail::load_side(s.source, s.source_nodes, /*animated_default=*/s.source_frames.empty(), diag);
   Side tgt = detail::load_side(s.target, s.target_nodes, /*animated_default=*/false, diag);
+  // Same file or same topology: the target takes the source's node set (the
+  // animated meshes), so a self-transfer needs no options; the target's other
+  // meshes are written as they are.
+  if (s.target_nodes.empty() && s.markers.empty() && s.correspondence.empty() && s.source_frames.empty() &&
+      !detail::is_static_mesh(s.target) && !detail::same_topology(src.scene, tgt.scene)) {
+    const std::vector<std::string> nodes = detail::scene_nodes(src);
+    bool present = true;
+    for (const std::string& n : nodes) {
+      const int i = std::stoi(n);
+      present = present && i < static_cast<int>(tgt.asset.nodes.size()) && tgt.asset.nodes[i].mesh >= 0;
+    }
+    if (present) {
+      MeshSelection sel;
+      sel.nodes = nodes;
+      SceneMesh narrowed = scene_mesh(tgt.asset, sel);
+      if (detail::same_topology(src.scene, narrowed)) {
+        tgt.scene = std::move(narrowed);
+        tgt.welded = weld(tgt.scene.mesh);
+      }
+    }
+  }
   report.inputs.push_back({"source", s.source, hash_file(s.source)});
   report.inputs.push_back({"target", s.target, hash_file(s.target)});
   report.counts["source_vertices"] = static_cast<double>(src.welded.mesh.V.rows());
@@ -215,6 +252,7 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
 
   // sample
   Frames fr = gather_frames(s, src, diag, report);
+  check_key_times(s, fr);
   for (const auto& f : s.source_frames) report.inputs.push_back({"source-frame", f, hash_file(f)});
   report.time("sample", sw.lap());
 
@@ -261,8 +299,10 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
         return std::make_shared<const Correspondence>(identity_correspondence(src.welded.mesh, tgt.welded.mesh));
       });
     } catch (const CorrespondenceError& e) {
-      throw CorrespondenceError(std::string(e.what()) +
-                                "; source and target differ in topology: give --markers or --correspondence");
+      throw CorrespondenceError(s.source + ": " + detail::describe_selection(src) + "; " + s.target + ": " +
+                                detail::describe_selection(tgt) +
+                                ": source and target differ in topology: give --markers or --correspondence (" +
+                                e.what() + ")");
     }
   }
   report.counts["pairs"] = static_cast<double>(corr->size());

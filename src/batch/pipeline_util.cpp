@@ -65,6 +65,36 @@ Side load_side(const std::string& path, const std::vector<std::string>& nodes, b
   return s;
 }
 
+std::vector<std::string> scene_nodes(const Side& side) {
+  std::vector<std::string> out;
+  for (const Instance& in : side.scene.instances) {
+    const std::string n = std::to_string(in.node);
+    if (std::find(out.begin(), out.end(), n) == out.end()) out.push_back(n);
+  }
+  return out;
+}
+
+bool same_topology(const SceneMesh& a, const SceneMesh& b) {
+  return a.mesh.V.rows() == b.mesh.V.rows() && a.mesh.F.rows() == b.mesh.F.rows() && a.mesh.F == b.mesh.F;
+}
+
+std::string describe_selection(const Side& side) {
+  std::string nodes;
+  int shown = 0;
+  for (const std::string& n : scene_nodes(side)) {
+    if (shown == 8) {
+      nodes += ", ...";
+      break;
+    }
+    const int i = std::stoi(n);
+    const std::string& name = side.asset.nodes[i].name;
+    nodes += (shown++ ? ", " : "") + n + (name.empty() ? std::string() : " '" + name + "'");
+  }
+  return std::to_string(side.scene.mesh.V.rows()) + " vertices, " + std::to_string(side.scene.mesh.F.rows()) +
+         " triangles in node" + (side.scene.instances.size() > 1 ? "s " : " ") + nodes + " (" +
+         std::to_string(side.welded.mesh.V.rows()) + " vertices welded)";
+}
+
 std::vector<int> select_animations(const Asset& asset, const std::vector<std::string>& wanted) {
   std::vector<int> out;
   if (wanted.empty()) {

@@ -45,6 +45,17 @@ std::vector<std::string> animated_mesh_nodes(const Asset& asset);
 Side load_side(const std::string& path, const std::vector<std::string>& nodes, bool animated_default,
                Diagnostics& diag);
 
+//! The nodes (indices as decimal strings) of the side's scene instances.
+std::vector<std::string> scene_nodes(const Side& side);
+
+//! True when both scene meshes have the same triangles over the same number
+//! of vertices (identity correspondence applies).
+bool same_topology(const SceneMesh& a, const SceneMesh& b);
+
+//! "N vertices, T triangles in nodes a, b (W vertices welded)": the counts
+//! `dtx inspect` shows for the selected primitives, then the solver's.
+std::string describe_selection(const Side& side);
+
 //! Indices of the animations selected by name or index (all when empty).
 //! \throw UsageError naming the unknown clip and listing the known ones
 std::vector<int> select_animations(const Asset& asset, const std::vector<std::string>& wanted);
