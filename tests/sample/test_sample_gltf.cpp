@@ -122,7 +122,12 @@ TEST_CASE("simple_skin: vertices derived by hand from the glTF JSON") {
   REQUIRE(s.mesh.F.rows() == 8);
   REQUIRE(s.instances.size() == 1);
   CHECK(s.instances[0].skinned);
-  CHECK(s.mesh.V.row(9) == RowVector3d(1, 2, 0));  // rest = bind pose as stored
+  // Rest: the joints at their static state (node 2 unrotated), so joint 0 and
+  // joint 1 both map (x, y) to (x - 0.5, y): what a viewer shows, not the
+  // stored (bind-space) positions.
+  CHECK((s.mesh.V.row(9) - RowVector3d(0.5, 2, 0)).norm() < 1e-12);
+  REQUIRE(s.rest_transform.size() == 10);
+  CHECK((s.rest_transform[9].col(3) - Eigen::Vector3d(-0.5, 0, 0)).norm() < 1e-12);
 
   auto skinned = [](double x, double y, double angle) -> RowVector3d {
     const double w1 = y / 2, w0 = 1 - w1;
@@ -135,6 +140,7 @@ TEST_CASE("simple_skin: vertices derived by hand from the glTF JSON") {
 
   const dtx::Clip keys = sample(a, s);
   REQUIRE(keys.times.size() == 12);
+  for (int v = 0; v < 10; ++v) CHECK((s.mesh.V.row(v) - skinned(v % 2, 0.5 * (v / 2), 0)).norm() < 1e-9);
   CHECK(keys.times.back() == 5.5);
   const int t1 = frame_at(keys, 1.0), t4 = frame_at(keys, 4.0);
   // Hard-coded by hand (90 deg: (x,y) -> (-y,x); -90 deg: (x,y) -> (y,-x)):

@@ -125,7 +125,7 @@ TEST_CASE("scene_mesh places instances under full node hierarchies (TRS and matr
   CHECK_THROWS_WITH(dtx::scene_mesh(a, sel), Catch::Contains("nope"));
 }
 
-TEST_CASE("rest pose has morph weights zero and skinned meshes as stored") {
+TEST_CASE("rest pose has morph weights zero, nodes at their static state") {
   dtx::Asset a = morph_asset();
   a.meshes[0].weights = {1, 1};
   a.nodes[0].translation = Vector3d(0, 0, 3);
@@ -295,7 +295,10 @@ TEST_CASE("linear blend skinning: morph first then skin, several joint sets, nod
 
   const dtx::SceneMesh s = dtx::scene_mesh(a);
   REQUIRE(s.instances[0].skinned);
-  CHECK(s.mesh.V.row(1) == RowVector3d(1, 0, 0));  // as stored
+  CHECK(s.mesh.V.row(1) == RowVector3d(1, 0, 0));  // joints at rest = at bind here: as stored
+  // Rest transforms: joint 0 and joint 1 are identities at rest (vertex 0 half on each).
+  REQUIRE(s.rest_transform.size() == 3);
+  for (const auto& m : s.rest_transform) CHECK((m - Eigen::Matrix<double, 3, 4>::Identity()).norm() < 1e-12);
 
   const dtx::Clip c = sample_one(a, s);
   // t=0: joints at bind pose, so only the morph shows.
