@@ -364,7 +364,7 @@ TEST_CASE("Sparse targets: a target moving a few vertices is sparse and smaller"
   CHECK(worst_distance(check, 2, l.scene, sparse, V) <= 1e-5 * d);
 }
 
-TEST_CASE("CesiumMan: a skinned walk as frames, bind-pose mesh without the skin", "[write][gltf][skin]") {
+TEST_CASE("CesiumMan: a skinned walk as frames, world-space rest mesh without the skin", "[write][gltf][skin]") {
   const Loaded l = load(gltf_asset("CesiumMan/CesiumMan.glb"));
   const OutputContent content = own_clips(l);
   REQUIRE(!content.clips.empty());
