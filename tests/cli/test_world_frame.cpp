@@ -384,3 +384,35 @@ TEST_CASE("different layouts: the message gives the vertex counts dtx inspect sh
   CHECK_THAT(r.err, Catch::Contains("--markers"));
   CHECK(!fs::exists(dir / "x.glb"));
 }
+
+TEST_CASE("--fps on a clip ending at 3.4166667 s (Fox's Survey) writes at every rate, 24 and 60 included",
+          "[fps]") {
+  dtx_test::GltfBuilder b;
+  const std::vector<float> pos = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1};
+  const std::vector<std::uint16_t> idx = {0, 2, 1, 0, 1, 3, 1, 2, 3, 0, 3, 2};
+  const int pa = b.data(pos, 5126, 4, "VEC3");
+  b.j["accessors"][pa]["min"] = {0.0, 0.0, 0.0};
+  b.j["accessors"][pa]["max"] = {1.0, 1.0, 1.0};
+  b.mesh({{{"attributes", {{"POSITION", pa}}}, {"indices", b.data(idx, 5123, 12, "SCALAR")}}});
+  const std::vector<float> t = {0.0f, 1.5f, 3.4166667f};
+  const int in = b.data(t, 5126, 3, "SCALAR");
+  b.j["accessors"][in]["min"] = {0.0};
+  b.j["accessors"][in]["max"] = {t.back()};
+  const float s = 0.7071068f;
+  const int out = b.data(std::vector<float>{0, 0, 0, 1, 0, s, 0, s, 0, 0, 0, 1}, 5126, 3, "VEC4");
+  b.j["animations"] = json::array({{{"name", "Survey"},
+                                    {"samplers", {{{"input", in}, {"output", out}}}},
+                                    {"channels", {{{"sampler", 0}, {"target", {{"node", 0}, {"path", "rotation"}}}}}}}});
+  const std::string src = b.write("survey.gltf");
+  const fs::path dir = dtx::test::fresh_dir("fps-survey");
+  for (int fps : {24, 25, 30, 50, 60, 7, 240}) {
+    const std::string o = (dir / ("survey-" + std::to_string(fps) + ".glb")).string();
+    retarget(quote(src) + " " + quote(src) + " --animation Survey --fps " + std::to_string(fps) + " -o " + quote(o),
+             "Survey at " + std::to_string(fps) + " fps");
+    dtx::Diagnostics diag;
+    const dtx::Asset back = dtx::read_asset(o, diag);
+    REQUIRE(back.animations.size() == 1);
+    CHECK(float(back.animations[0].end()) == t.back());
+  }
+  dtx::test::require_valid((dir / "survey-24.glb").string());
+}
