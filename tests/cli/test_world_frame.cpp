@@ -385,7 +385,7 @@ TEST_CASE("different layouts: the message gives the vertex counts dtx inspect sh
   CHECK(!fs::exists(dir / "x.glb"));
 }
 
-TEST_CASE("--fps on a clip ending at 3.4166667 s (Fox's Survey) writes at every rate, 24 and 60 included",
+TEST_CASE("retarget at any fps: a clip ending at 3.4166667 s (Fox's Survey) writes at 24, 60 and other rates",
           "[fps]") {
   dtx_test::GltfBuilder b;
   const std::vector<float> pos = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1};

@@ -203,7 +203,9 @@ TEST_CASE("AnimatedMorphCube: targets mode keeps targets, names and the weights 
       REQUIRE(p1.targets[k].tangent.rows() == p0.position.rows());
     }
     REQUIRE(back.animations.size() == 1);
-    CHECK(back.animations[0].name == l.asset.animations[0].name);
+    // CesiumMan's clip has no name: the sampled clip (and the output) call it animation_0
+  CHECK(l.asset.animations[0].name.empty());
+  CHECK(back.animations[0].name == "animation_0");
     CHECK(back.extensions_used.empty());
     REQUIRE(back.animations[0].channels.size() == 1);
     const Channel& c0 = l.asset.animations[0].channels[0];
@@ -380,7 +382,9 @@ TEST_CASE("CesiumMan: a skinned walk as frames, world-space rest mesh without th
   const Asset back = read_asset(file, rd);
   CHECK(back.skins.empty());
   REQUIRE(back.animations.size() == 1);
-  CHECK(back.animations[0].name == l.asset.animations[0].name);
+  // CesiumMan's clip has no name: the sampled clip (and the output) call it animation_0
+  CHECK(l.asset.animations[0].name.empty());
+  CHECK(back.animations[0].name == "animation_0");
 
   // the scene is kept: material, texture, embedded image, UVs; no skin attributes
   const tinygltf::Model out = load_model(file);
