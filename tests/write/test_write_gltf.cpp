@@ -203,9 +203,7 @@ TEST_CASE("AnimatedMorphCube: targets mode keeps targets, names and the weights 
       REQUIRE(p1.targets[k].tangent.rows() == p0.position.rows());
     }
     REQUIRE(back.animations.size() == 1);
-    // CesiumMan's clip has no name: the sampled clip (and the output) call it animation_0
-  CHECK(l.asset.animations[0].name.empty());
-  CHECK(back.animations[0].name == "animation_0");
+    CHECK(back.animations[0].name == l.asset.animations[0].name);
     CHECK(back.extensions_used.empty());
     REQUIRE(back.animations[0].channels.size() == 1);
     const Channel& c0 = l.asset.animations[0].channels[0];
