@@ -40,10 +40,36 @@ struct JobResult {
   std::string error;
   int exit_code = 0;
   double seconds = 0;
+  int index = 0;  //!< the job's position in the manifest
+  //! How this job got its correspondence from markers when it was the one in
+  //! its process to get it: "computed" or "cache" (the cache folder); empty
+  //! otherwise (shared with another job of the process, or none needed).
+  std::string correspondence;
 };
 
 //! Runs the jobs of this shard; never throws for a failing job.
 std::vector<JobResult> run_batch(const std::string& manifest_path, const std::vector<BatchJob>& jobs,
                                  const BatchOptions& options, Diagnostics& diag);
+
+struct MergeSummary {
+  int jobs = 0, ok = 0, skipped = 0, failed = 0, missing = 0;
+  int reports = 0;     //!< shard reports read
+  std::string status;  //!< ok | failed | incomplete
+  std::vector<JobResult> results;  //!< one per manifest job, by index; status "missing" if in no report
+};
+
+//! Merges the batch reports (`--report` of each shard) found in report_dir
+//! (every *.json file there whose "command" is "batch") into one report of
+//! the whole manifest (schemas/batch-merged.schema.json): every job of the
+//! manifest once, by index, with the shard that ran it; a job in several
+//! reports (a rerun) keeps its best status (ok, then skipped, then failed); a
+//! job in none is "missing". Status: ok (every job ok or skipped), failed (a
+//! job failed) or incomplete (none failed, some missing). Writes it to
+//! out_path atomically unless out_path is empty.
+//! \throw InputError naming the file: unreadable or malformed report, a
+//! report of another manifest (hash) or another dtx version, a job whose
+//! index and name do not match the manifest; or no batch report in the folder
+MergeSummary merge_reports(const std::string& manifest_path, const std::vector<BatchJob>& jobs,
+                           const std::string& report_dir, const std::string& out_path);
 
 }  // namespace dtx

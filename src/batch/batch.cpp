@@ -142,6 +142,7 @@ std::vector<JobResult> run_batch(const std::string& manifest_path, const std::ve
       JobResult& r = results[i];
       r.name = job.name;
       r.output = job.settings.output;
+      r.index = job.index;
       const auto t0 = std::chrono::steady_clock::now();
       try {
         Diagnostics::check_interrupt();
@@ -151,7 +152,9 @@ std::vector<JobResult> run_batch(const std::string& manifest_path, const std::ve
           r.status = "skipped";
         } else {
           Diagnostics job_diag([&](const std::string& w) { diag.warn(job.name + ": " + w); });
-          retarget(job.settings, job_diag, shared.get());
+          const RunReport run = retarget(job.settings, job_diag, shared.get());
+          if (const auto c = run.counts.find("correspondence_from_cache"); c != run.counts.end())
+            r.correspondence = c->second != 0 ? "cache" : "computed";
           const json stamp = {{"job", hash}, {"output", hash_file(job.settings.output)}};
           write_file_atomic(stamp_path(job.settings.output), stamp.dump() + "\n");
           r.status = "ok";
@@ -178,8 +181,9 @@ std::vector<JobResult> run_batch(const std::string& manifest_path, const std::ve
     json list = json::array();
     int failed = 0;
     for (const JobResult& r : results) {
-      json jr = {{"name", r.name}, {"output", r.output}, {"status", r.status}, {"seconds", r.seconds}};
+      json jr = {{"index", r.index}, {"name", r.name}, {"output", r.output}, {"status", r.status}, {"seconds", r.seconds}};
       if (!r.error.empty()) jr["error"] = r.error, jr["exit_code"] = r.exit_code;
+      if (!r.correspondence.empty()) jr["correspondence"] = r.correspondence;
       list.push_back(jr);
       failed += r.status == "failed";
     }
@@ -198,6 +202,121 @@ std::vector<JobResult> run_batch(const std::string& manifest_path, const std::ve
     write_file_atomic(options.report, doc.dump(2) + "\n");
   }
   return results;
+}
+
+namespace {
+
+int status_rank(const std::string& status) {
+  return status == "ok" ? 3 : status == "skipped" ? 2 : status == "failed" ? 1 : 0;
+}
+
+}  // namespace
+
+MergeSummary merge_reports(const std::string& manifest_path, const std::vector<BatchJob>& jobs,
+                           const std::string& report_dir, const std::string& out_path) {
+  std::error_code ec;
+  if (!fs::is_directory(report_dir, ec)) throw InputError(report_dir + ": not a folder of batch reports");
+  std::vector<std::string> files;
+  for (const auto& e : fs::directory_iterator(report_dir, ec))
+    if (e.is_regular_file(ec) && e.path().extension() == ".json") files.push_back(e.path().string());
+  if (ec) throw InputError(report_dir + ": cannot list the folder: " + ec.message());
+  std::sort(files.begin(), files.end());
+  const std::string manifest_hash = hash_or_missing(manifest_path);
+
+  MergeSummary m;
+  m.results.resize(jobs.size());
+  std::vector<json> entries(jobs.size());
+  std::vector<int> seen(jobs.size(), 0);
+  json warnings = json::array(), sources = json::array();
+  for (const std::string& file : files) {
+    if (fs::equivalent(file, out_path, ec)) continue;  // an earlier merge into this folder
+    json doc;
+    try {
+      doc = json::parse(read_file(file));
+    } catch (const json::exception& e) {
+      throw InputError(file + ": not valid JSON: " + e.what());
+    }
+    if (!doc.is_object() || doc.value("command", "") != "batch") continue;  // not a shard report
+    auto bad = [&](const std::string& what) { return InputError(file + ": malformed batch report: " + what); };
+    if (doc.value("manifest_hash", "") != manifest_hash)
+      throw InputError(file + ": a report of another manifest than " + manifest_path +
+                       " (or of an earlier version of it: manifest_hash differs)");
+    if (doc.value("version", "") != version())
+      throw InputError(file + ": written by dtx " + doc.value("version", "?") + ", this is dtx " + version());
+    if (!doc.contains("jobs") || !doc["jobs"].is_array()) throw bad("no \"jobs\" array");
+    int shard_index = 0, shard_count = 1;
+    if (doc.contains("shard") && doc["shard"].is_object()) {
+      shard_index = doc["shard"].value("index", 0);
+      shard_count = doc["shard"].value("count", 1);
+    }
+    ++m.reports;
+    sources.push_back({{"path", file}, {"shard", {{"index", shard_index}, {"count", shard_count}}},
+                       {"status", doc.value("status", "")}});
+    if (doc.contains("warnings") && doc["warnings"].is_array())
+      for (const json& w : doc["warnings"])
+        if (w.is_string()) warnings.push_back(fs::path(file).filename().string() + ": " + w.get<std::string>());
+    for (const json& j : doc["jobs"]) {
+      if (!j.is_object() || !j.contains("index") || !j["index"].is_number_integer()) throw bad("a job without an \"index\"");
+      const long long i = j["index"].get<long long>();
+      if (i < 0 || i >= static_cast<long long>(jobs.size()))
+        throw InputError(file + ": job index " + std::to_string(i) + " is not in the manifest (" +
+                         std::to_string(jobs.size()) + " jobs)");
+      const std::string name = j.value("name", "");
+      if (name != jobs[i].name)
+        throw InputError(file + ": job " + std::to_string(i) + " is named '" + name + "' but the manifest's is '" +
+                         jobs[i].name + "'");
+      const std::string status = j.value("status", "");
+      if (status_rank(status) == 0) throw bad("job " + std::to_string(i) + " has status '" + status + "'");
+      ++seen[i];
+      if (!entries[i].is_null() && status_rank(entries[i].value("status", "")) >= status_rank(status)) continue;
+      json e = j;
+      e["shard"] = {{"index", shard_index}, {"count", shard_count}};
+      e["report"] = file;
+      entries[i] = e;
+    }
+  }
+  if (m.reports == 0) throw InputError(report_dir + ": no batch report (a JSON file written by dtx batch --report)");
+
+  json list = json::array();
+  for (std::size_t i = 0; i < jobs.size(); ++i) {
+    JobResult& r = m.results[i];
+    r.index = static_cast<int>(i);
+    r.name = jobs[i].name;
+    r.output = jobs[i].settings.output;
+    if (entries[i].is_null()) {
+      r.status = "missing";
+      entries[i] = {{"index", i}, {"name", r.name}, {"output", r.output}, {"status", "missing"}};
+    } else {
+      r.status = entries[i]["status"].get<std::string>();
+      r.seconds = entries[i].value("seconds", 0.0);
+      r.error = entries[i].value("error", "");
+      r.exit_code = entries[i].value("exit_code", 0);
+      r.correspondence = entries[i].value("correspondence", "");
+    }
+    entries[i]["reports"] = seen[i];
+    list.push_back(entries[i]);
+    m.ok += r.status == "ok";
+    m.skipped += r.status == "skipped";
+    m.failed += r.status == "failed";
+    m.missing += r.status == "missing";
+  }
+  m.jobs = static_cast<int>(jobs.size());
+  m.status = m.failed ? "failed" : m.missing ? "incomplete" : "ok";
+  if (!out_path.empty()) {
+    const json doc = {{"tool", "dtx"},
+                      {"version", version()},
+                      {"command", "batch-merge"},
+                      {"manifest", manifest_path},
+                      {"manifest_hash", manifest_hash},
+                      {"status", m.status},
+                      {"counts",
+                       {{"jobs", m.jobs}, {"ok", m.ok}, {"skipped", m.skipped}, {"failed", m.failed}, {"missing", m.missing}}},
+                      {"reports", sources},
+                      {"jobs", list},
+                      {"warnings", warnings}};
+    write_file_atomic(out_path, doc.dump(2) + "\n");
+  }
+  return m;
 }
 
 }  // namespace dtx

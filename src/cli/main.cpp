@@ -124,6 +124,12 @@ int main(int argc, char** argv) {
   batch->add_option("--shard", shard, "run shard I/N of the jobs, or 'auto' from SLURM_ARRAY_TASK_ID/COUNT or JOB_COMPLETION_INDEX");
   batch->add_option("--shard-count", shard_count_hint, "shard count for --shard auto with JOB_COMPLETION_INDEX (Kubernetes)");
   batch->add_option("--report", report_path, "write a JSON report of every job");
+  std::string merge_dir;
+  bool list_jobs = false;
+  batch->add_option("--merge-reports", merge_dir,
+                    "run nothing: merge the shard reports in this folder into one (--report; "
+                    "schemas/batch-merged.schema.json) listing every job of the manifest once");
+  batch->add_flag("--list", list_jobs, "run nothing: print the index, name and output of this shard's jobs");
 
   dtx::PreviewSettings ps;
   std::string frames_list, size;
@@ -183,6 +189,19 @@ int main(int argc, char** argv) {
       if (!shard.empty()) dtx::parse_shard(shard, shard_count_hint, bo);
       bo.report = report_path;
       const auto jobs = dtx::read_manifest(manifest);
+      if (!merge_dir.empty()) {
+        const dtx::MergeSummary m = dtx::merge_reports(manifest, jobs, merge_dir, report_path);
+        for (const auto& r : m.results) std::cout << r.status << "\t" << r.name << "\t" << r.output << "\n";
+        std::cout << m.reports << " reports, " << m.jobs << " jobs: " << m.ok << " done, " << m.skipped
+                  << " skipped, " << m.failed << " failed, " << m.missing << " missing\n";
+        return m.status == "ok" ? 0 : kExitBatchFailures;
+      }
+      if (list_jobs) {
+        for (const auto& j : jobs)
+          if (dtx::in_shard(j, bo.shard_index, bo.shard_count))
+            std::cout << j.index << "\t" << j.name << "\t" << j.settings.output << "\n";
+        return 0;
+      }
       const auto results = dtx::run_batch(manifest, jobs, bo, diag);
       progress.finish();
       int failed = 0, done = 0, skipped = 0;

@@ -1,10 +1,19 @@
 #include "dtx/correspondence_cache.h"
 
+#include <fcntl.h>
+#include <sys/file.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <bit>
+#include <cerrno>
 #include <chrono>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <optional>
+#include <thread>
 
 #include <nlohmann/json.hpp>
 
@@ -25,6 +34,12 @@ constexpr int kVersion = 1;
 constexpr int kAlgorithmRevision = 1;
 
 using Clock = std::chrono::steady_clock;
+
+std::string fmt_seconds(double s) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.1f s", s);
+  return buf;
+}
 
 std::string fmt(double v) {
   char buf[32];
@@ -268,6 +283,87 @@ CorrespondResult load_correspondence(const std::string& path, const TriMesh& sou
   return r;
 }
 
+namespace {
+
+std::string host_name() {
+  char buf[256] = {};
+  if (::gethostname(buf, sizeof buf - 1) != 0) return "unknown-host";
+  return buf;
+}
+
+std::string read_holder(int fd) {
+  char buf[300] = {};
+  const ssize_t n = ::pread(fd, buf, sizeof buf - 1, 0);
+  std::string s = n > 0 ? std::string(buf, static_cast<std::size_t>(n)) : "";
+  while (!s.empty() && (s.back() == '\n' || s.back() == '\0')) s.pop_back();
+  return s;
+}
+
+}  // namespace
+
+CacheLock::CacheLock(const std::string& entry_path, double timeout_seconds,
+                     const std::function<void(const std::string&)>& on_wait)
+    : path_(entry_path + ".lock") {
+  const auto t0 = Clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(Clock::now() - t0).count(); };
+  bool announced = false;
+  int delay_ms = 20;
+  for (;;) {
+    const int fd = ::open(path_.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0666);
+    if (fd < 0) throw WriteError(path_ + ": cannot create the cache lock file: " + std::strerror(errno));
+    if (::flock(fd, LOCK_EX | LOCK_NB) == 0) {
+      // The previous holder may have removed the file between our open and our
+      // lock: then we hold a lock nobody else can see; start again.
+      struct stat have {}, now {};
+      if (::fstat(fd, &have) == 0 && ::stat(path_.c_str(), &now) == 0 && have.st_ino == now.st_ino &&
+          have.st_dev == now.st_dev) {
+        const std::string me = host_name() + " " + std::to_string(::getpid()) + "\n";
+        if (::ftruncate(fd, 0) == 0 && ::pwrite(fd, me.data(), me.size(), 0) < 0) {
+          // the holder note is only for people; the lock itself is what counts
+        }
+        fd_ = fd;
+        waited_ = elapsed();
+        return;
+      }
+      ::close(fd);
+      continue;
+    }
+    const int err = errno;
+    if (err != EWOULDBLOCK && err != EINTR) {  // ENOLCK, EOPNOTSUPP, EINVAL: no locks on this file system
+      ::close(fd);
+      unsupported_ = true;
+      waited_ = elapsed();
+      return;
+    }
+    if (!announced && err == EWOULDBLOCK) {
+      announced = true;
+      if (on_wait) on_wait(read_holder(fd));
+    }
+    ::close(fd);
+    if (elapsed() >= timeout_seconds) {
+      waited_ = elapsed();
+      return;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms));
+    delay_ms = std::min(delay_ms * 2, 250);
+  }
+}
+
+CacheLock::~CacheLock() {
+  if (fd_ < 0) return;
+  ::unlink(path_.c_str());  // while still holding it: see the class comment
+  ::close(fd_);              // releases the lock
+}
+
+double cache_lock_timeout() {
+  if (const char* v = std::getenv("DTX_CACHE_LOCK_TIMEOUT")) {
+    char* end = nullptr;
+    const double t = std::strtod(v, &end);
+    if (end != v && *end == '\0' && t >= 0) return t;
+  }
+  return 3600;
+}
+
 CorrespondResult load_or_compute(const std::string& cache_dir, const TriMesh& source, const TriMesh& target,
                                  const std::vector<Marker>& markers, const CorrespondOptions& options,
                                  Diagnostics* diag) {
@@ -277,12 +373,39 @@ CorrespondResult load_or_compute(const std::string& cache_dir, const TriMesh& so
   if (ec) throw WriteError(cache_dir + ": cannot create the correspondence cache folder: " + ec.message());
   const CorrespondenceKey key = correspondence_key(source, target, markers, options);
   const std::string path = (fs::path(cache_dir) / cache_key(key)).string();
-  if (fs::exists(path, ec)) {
+  auto try_read = [&](bool warn) -> std::optional<CorrespondResult> {
+    if (!fs::exists(path, ec)) return std::nullopt;
     try {
       return read_correspondence(path, key);
     } catch (const Error& e) {
-      if (diag) diag->warn(std::string(e.what()) + "; recomputing it");
+      if (diag && warn) diag->warn(std::string(e.what()) + "; recomputing it");
+      return std::nullopt;
     }
+  };
+  if (auto r = try_read(false)) return std::move(*r);
+
+  // Someone must compute it: take the entry's lock, so that only one does.
+  const double timeout = cache_lock_timeout();
+  std::string holder;
+  CacheLock lock(path, timeout, [&](const std::string& h) {
+    holder = h.empty() ? "another process" : h;
+    if (diag)
+      diag->warn("waiting for " + holder + " computing " + path + " (lock " + path + ".lock, up to " +
+                 fmt_seconds(timeout) + ")");
+  });
+  if (lock.held()) {
+    // Written meanwhile by the process we waited for (or between our first look and the lock)?
+    if (auto r = try_read(true)) return std::move(*r);
+    if (!holder.empty() && diag)
+      diag->warn("after " + fmt_seconds(lock.waited_seconds()) + ", " + holder + " released " + path +
+                 ".lock without writing " + path + " (it died or failed); computing it here");
+  } else if (diag) {
+    if (lock.unsupported())
+      diag->warn(lock.path() + ": the file system does not support locks; other processes may compute " + path +
+                 " at the same time");
+    else
+      diag->warn("gave up after " + fmt_seconds(lock.waited_seconds()) + " waiting for " + holder + " computing " +
+                 path + " (DTX_CACHE_LOCK_TIMEOUT); computing it here too");
   }
   CorrespondResult r = correspond(source, target, markers, options, diag);
   try {
