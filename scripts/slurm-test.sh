@@ -40,6 +40,7 @@ tmp="$(mktemp -d /tmp/dtx-slurm.XXXXXX)"
 pids=()
 cleanup() {
   local rc=$?
+  [ -n "${holder:-}" ] && kill -9 "$holder" 2>/dev/null
   # array tasks still running (a failure mid-test): cancel them while slurmd is up
   if [ -s "$tmp/jobids" ] && [ ${#pids[@]} -eq 3 ]; then
     xargs scancel <"$tmp/jobids" 2>/dev/null || true
@@ -197,8 +198,34 @@ exit \$rc
 EOF
   chmod +x "$run_dtx"
 fi
+# Hold target A's cache lock from here, as a task computing it would, until
+# all 4 tasks wait for it; then kill -9 this holder: one task must take over
+# and compute A, the others read it.
+"$dtx" -q retarget "$data/clips.gltf" "$samples/target.gltf" --markers "$samples/markers.json" \
+  --cache-dir "$tmp/key/cache" -o "$tmp/key/a.glb"
+key_a=$(ls "$tmp/key/cache")
+mkdir -p "$work/cache"
+python3 -c '
+import fcntl, os, sys, time
+f = open(sys.argv[1], "a+")
+fcntl.flock(f, fcntl.LOCK_EX)
+f.truncate(0); f.write("test-holder %d\n" % os.getpid()); f.flush()
+open(sys.argv[2], "w").close()
+time.sleep(600)' "$work/cache/$key_a.lock" "$tmp/held" </dev/null >/dev/null 2>&1 &
+holder=$!
+for _ in $(seq 100); do [ -f "$tmp/held" ] && break; sleep 0.1; done
+[ -f "$tmp/held" ] || fail "could not take the lock of $key_a"
 job=$(submit "$work" "$run_dtx" 4)
-say "submitted $slurm_script as array job $job (4 tasks)"
+say "submitted $slurm_script as array job $job (4 tasks); holding $key_a.lock"
+t0=$SECONDS
+until [ "$(grep -l "waiting for test-holder" "$work"/logs/*.log 2>/dev/null | wc -l)" = 4 ]; do
+  [ $((SECONDS - t0)) -lt 120 ] || fail "not all 4 tasks wait for the held lock after 120 s"
+  sleep 0.1
+done
+kill -9 "$holder"
+wait "$holder" 2>/dev/null || true
+holder=
+say "all 4 tasks were waiting for the lock of $key_a; killed its holder"
 # Task 2 runs jobs 2, 6 and 10: cancel it once its first output is there.
 first="$work/out/caterpillar-curl.glb"
 t0=$SECONDS
@@ -257,9 +284,16 @@ for r in merged["jobs"]:
     if r.get("correspondence") == "computed":
         t = r["name"].split("-")[0]; computed[t] = computed.get(t, 0) + 1
 check(all(n == 1 for n in computed.values()), f"a correspondence was computed more than once: {computed}")
-waits = [w for w in merged["warnings"] if "waiting for " in w and " computing " in w]
-check(len(waits) >= 1, "no task waited for another computing a correspondence (the lock was never contended)")
-for w in waits[:3]:
+# target A (jobs 0-3): every task waited for the killed holder; one took over,
+# the surviving first-run shards (0, 1, 3) read A from the cache or computed it
+for s in (0, 1, 3):
+    rep = json.load(open(f"{work}/reports/shard-{s}.json"))
+    check(any("waiting for test-holder" in w for w in rep["warnings"]), f"shard {s} did not wait for the held lock")
+a = [merged["jobs"][i].get("correspondence") for i in (0, 1, 3)]
+check(a.count("computed") <= 1 and a.count("cache") >= 2, f"target A's correspondence in shards 0, 1, 3: {a}")
+took_over = [w for w in merged["warnings"] if "test-holder" in w and "without writing" in w]
+check(len(took_over) <= 1, f"several tasks took over from the dead holder: {took_over}")
+for w in took_over:
     print("slurm-test:  ", w, file=sys.stderr)
 sys.exit(0 if ok else 1)
 EOF

@@ -27,5 +27,6 @@ manifest=${DTX_MANIFEST:-/shared/pipeline/retarget-jobs.json}
 reports=${DTX_REPORTS:-/shared/pipeline/reports}
 mkdir -p "$reports"
 # exec: scancel's SIGTERM reaches dtx itself, which removes its temporary files.
-exec "$dtx" -q batch "$manifest" --shard auto --jobs "${SLURM_CPUS_PER_TASK:-1}" \
+# Not -q: warnings (and waits for another task's correspondence) go to the log.
+exec "$dtx" batch "$manifest" --shard auto --jobs "${SLURM_CPUS_PER_TASK:-1}" \
     --resume --report "$reports/shard-${SLURM_ARRAY_TASK_ID}.json"

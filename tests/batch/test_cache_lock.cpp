@@ -4,6 +4,7 @@
 #include <catch2/catch.hpp>
 
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -28,13 +29,15 @@ const std::string kSamples = std::string(DTX_SOURCE_DIR) + "/samples/";
 
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-// A child process that takes the lock on entry and holds it until killed.
+// A child process that takes the lock on entry and holds it until killed
+// (by the test, by Holder's destructor if the test fails, or with its parent).
 pid_t fork_holder(const std::string& entry) {
   int ready[2];
   REQUIRE(::pipe(ready) == 0);
   const pid_t pid = ::fork();
   REQUIRE(pid >= 0);
   if (pid == 0) {
+    ::prctl(PR_SET_PDEATHSIG, SIGKILL);
     ::close(ready[0]);
     char c = 'n';
     try {
@@ -55,19 +58,30 @@ pid_t fork_holder(const std::string& entry) {
   return pid;
 }
 
-void kill_and_reap(pid_t pid) {
+void kill_and_reap(pid_t& pid) {
+  REQUIRE(pid > 0);
   REQUIRE(::kill(pid, SIGKILL) == 0);
   int status = 0;
   REQUIRE(::waitpid(pid, &status, 0) == pid);
+  pid = 0;
   REQUIRE(WIFSIGNALED(status));
 }
+
+// Kills the holder when a failed REQUIRE leaves the test early.
+struct Holder {
+  pid_t pid;
+  explicit Holder(const std::string& entry) : pid(fork_holder(entry)) {}
+  ~Holder() {
+    if (pid > 0) ::kill(pid, SIGKILL), ::waitpid(pid, nullptr, 0);
+  }
+};
 
 }  // namespace
 
 TEST_CASE("the cache lock excludes other processes; when its holder is killed a waiter takes over") {
   const fs::path dir = dtx::test::fresh_dir("cache-lock");
   const std::string entry = (dir / "corr-test.dtxcorr").string();
-  const pid_t holder = fork_holder(entry);
+  Holder holder(entry);
 
   // Another process cannot take it while the holder lives; it learns who holds it.
   std::string seen;
@@ -78,7 +92,7 @@ TEST_CASE("the cache lock excludes other processes; when its holder is killed a 
     CHECK_FALSE(busy.unsupported());
   }
   CHECK(since(t0) >= 0.3);
-  CHECK(seen.find(" " + std::to_string(holder)) != std::string::npos);
+  CHECK(seen.find(" " + std::to_string(holder.pid)) != std::string::npos);
 
   // A waiter with a long timeout gets it as soon as the holder is killed.
   std::atomic<bool> acquired{false};
@@ -93,7 +107,7 @@ TEST_CASE("the cache lock excludes other processes; when its holder is killed a 
   std::this_thread::sleep_for(std::chrono::milliseconds(700));
   CHECK_FALSE(acquired.load());  // still waiting: the holder is alive
   const double killed_at = since(t_wait);
-  kill_and_reap(holder);
+  kill_and_reap(holder.pid);
   REQUIRE(waiter.wait_for(std::chrono::seconds(10)) == std::future_status::ready);
   CHECK(waiter.get());
   CHECK(at.load() >= killed_at);
@@ -131,12 +145,12 @@ TEST_CASE("dtx retarget waits for the process holding a cache entry's lock and c
 
   const fs::path cache = dir / "c1";
   fs::create_directories(cache);
-  const pid_t holder = fork_holder((cache / name).string());
+  Holder holder((cache / name).string());
   const std::string report = (dir / "r.json").string(), err = (dir / "err.txt").string();
   auto waiter = std::async(std::launch::async, [&] {
-    return run("DTX_CACHE_LOCK_TIMEOUT=120 " + dtx::test::dtx_exe() + args.substr(3) + " --cache-dir " +
+    return run("( DTX_CACHE_LOCK_TIMEOUT=120 " + dtx::test::dtx_exe() + args.substr(3) + " --cache-dir " +
                quote(cache.string()) + " -o " + quote((dir / "out.glb").string()) + " --report " + quote(report) +
-               " 2>" + quote(err));
+               " 2>" + quote(err) + " )");
   });
   // Wait until dtx says it waits for the holder (as it goes: warnings are printed at once).
   bool waiting = false;
@@ -149,7 +163,7 @@ TEST_CASE("dtx retarget waits for the process holding a cache entry's lock and c
   std::this_thread::sleep_for(std::chrono::milliseconds(500));
   CHECK(waiter.wait_for(std::chrono::seconds(0)) == std::future_status::timeout);  // still waiting
   CHECK_FALSE(fs::exists(dir / "out.glb"));
-  kill_and_reap(holder);
+  kill_and_reap(holder.pid);
   REQUIRE(waiter.wait_for(std::chrono::seconds(120)) == std::future_status::ready);
   const auto r = waiter.get();
   INFO(r.err);
@@ -177,11 +191,11 @@ TEST_CASE("a waiter gives up after DTX_CACHE_LOCK_TIMEOUT and computes the entry
   for (const auto& e : fs::directory_iterator(dir / "c0")) name = e.path().filename().string();
   const fs::path cache = dir / "c1";
   fs::create_directories(cache);
-  const pid_t holder = fork_holder((cache / name).string());
+  Holder holder((cache / name).string());
   const auto r = run("DTX_CACHE_LOCK_TIMEOUT=0.5 " + dtx::test::dtx_exe() + args + " --cache-dir " +
                      quote(cache.string()) + " -o " + quote((dir / "out.glb").string()) + " --report " +
                      quote((dir / "r.json").string()));
-  kill_and_reap(holder);
+  kill_and_reap(holder.pid);
   INFO(r.err);
   REQUIRE(r.code == 0);
   CHECK(dtx::read_file((dir / "r.json").string()).find("(DTX_CACHE_LOCK_TIMEOUT); computing it here too") !=
