@@ -37,19 +37,26 @@ fi
 
 # --- a one-node cluster in a temporary folder --------------------------------
 tmp="$(mktemp -d /tmp/dtx-slurm.XXXXXX)"
+chmod 755 "$tmp"  # munged wants its socket's folder searchable
 pids=()
 cleanup() {
   local rc=$?
-  [ -n "${holder:-}" ] && kill -9 "$holder" 2>/dev/null
+  for f in "$tmp"/*.pid; do [ -f "$f" ] && kill -9 "$(cat "$f")" 2>/dev/null; done
   # array tasks still running (a failure mid-test): cancel them while slurmd is up
   if [ -s "$tmp/jobids" ] && [ ${#pids[@]} -eq 3 ]; then
     xargs scancel <"$tmp/jobids" 2>/dev/null || true
     for _ in $(seq 100); do [ -z "$(squeue -h 2>/dev/null)" ] && break; sleep 0.1; done
   fi
-  for ((i = ${#pids[@]} - 1; i >= 0; i--)); do kill "${pids[i]}" 2>/dev/null || true; done
-  for p in "${pids[@]}"; do
-    for _ in $(seq 50); do kill -0 "$p" 2>/dev/null || break; sleep 0.1; done
-    kill -9 "$p" 2>/dev/null || true
+  # slurmd, slurmctld, then munged: SIGTERM, SIGKILL after 5 s
+  for ((i = ${#pids[@]} - 1; i >= 0; i--)); do
+    p=${pids[i]}
+    kill "$p" 2>/dev/null || true
+    for _ in $(seq 50); do
+      case "$(ps -o stat= -p "$p" 2>/dev/null)" in "" | Z*) break ;; esac
+      sleep 0.1
+    done
+    case "$(ps -o stat= -p "$p" 2>/dev/null)" in "" | Z*) ;; *) kill -9 "$p" 2>/dev/null || true ;; esac
+    wait "$p" 2>/dev/null || true
   done
   if [ $rc -ne 0 ]; then
     say "logs of the failed run:"
@@ -198,49 +205,60 @@ exit \$rc
 EOF
   chmod +x "$run_dtx"
 fi
-# Hold target A's cache lock from here, as a task computing it would, until
-# all 4 tasks wait for it; then kill -9 this holder: one task must take over
-# and compute A, the others read it.
-"$dtx" -q retarget "$data/clips.gltf" "$samples/target.gltf" --markers "$samples/markers.json" \
-  --cache-dir "$tmp/key/cache" -o "$tmp/key/a.glb"
-key_a=$(ls "$tmp/key/cache")
-mkdir -p "$work/cache"
-python3 -c '
+# The test holds the cache locks of targets A and B (jobs 0-3 and 4-7) as a
+# task computing them would. When all 4 tasks wait for A, kill -9 A's holder:
+# one task must take over and compute A, the others read it. Then every task
+# runs its job on A and waits for B; task 2 (jobs 2, 6, 10) is cancelled there,
+# mid-run, with one output written and two to go; then B's holder is killed.
+hold() {  # NAME TARGET MARKERS: prints the cache entry; holder pid in $tmp/NAME.pid
+  "$dtx" -q retarget "$data/clips.gltf" "$2" --markers "$3" --cache-dir "$tmp/key-$1" -o "$tmp/key-$1.glb"
+  local key
+  key=$(ls "$tmp/key-$1")
+  python3 -c '
 import fcntl, os, sys, time
 f = open(sys.argv[1], "a+")
 fcntl.flock(f, fcntl.LOCK_EX)
 f.truncate(0); f.write("test-holder %d\n" % os.getpid()); f.flush()
 open(sys.argv[2], "w").close()
-time.sleep(600)' "$work/cache/$key_a.lock" "$tmp/held" </dev/null >/dev/null 2>&1 &
-holder=$!
-for _ in $(seq 100); do [ -f "$tmp/held" ] && break; sleep 0.1; done
-[ -f "$tmp/held" ] || fail "could not take the lock of $key_a"
+time.sleep(600)' "$work/cache/$key.lock" "$tmp/$1.held" </dev/null >/dev/null 2>&1 &
+  echo $! >"$tmp/$1.pid"
+  for _ in $(seq 100); do [ -f "$tmp/$1.held" ] && break; sleep 0.1; done
+  [ -f "$tmp/$1.held" ] || fail "could not take the lock of $key"
+  echo "$key"
+}
+release() {  # NAME
+  kill -9 "$(cat "$tmp/$1.pid")"
+  rm "$tmp/$1.pid"
+}
+waiting_for() {  # KEY: how many task logs say they wait for the test's holder of KEY
+  grep -l "waiting for test-holder [0-9]* computing .*/$1 " "$work"/logs/*.log 2>/dev/null | wc -l
+}
+mkdir -p "$work/cache"
+key_a=$(hold a "$samples/target.gltf" "$samples/markers.json")
+key_b=$(hold b "$data/snake.gltf" "$data/markers-snake.json")
 job=$(submit "$work" "$run_dtx" 4)
-say "submitted $slurm_script as array job $job (4 tasks); holding $key_a.lock"
+say "submitted $slurm_script as array job $job (4 tasks); holding the cache locks of targets A and B"
 t0=$SECONDS
-until [ "$(grep -l "waiting for test-holder" "$work"/logs/*.log 2>/dev/null | wc -l)" = 4 ]; do
-  [ $((SECONDS - t0)) -lt 120 ] || fail "not all 4 tasks wait for the held lock after 120 s"
+until [ "$(waiting_for "$key_a")" = 4 ]; do
+  [ $((SECONDS - t0)) -lt 120 ] || fail "$(waiting_for "$key_a") of 4 tasks wait for the lock of A after 120 s"
   sleep 0.1
 done
-kill -9 "$holder"
-wait "$holder" 2>/dev/null || true
-holder=
-say "all 4 tasks were waiting for the lock of $key_a; killed its holder"
-# Task 2 runs jobs 2, 6 and 10: cancel it once its first output is there.
-first="$work/out/caterpillar-curl.glb"
+release a
+say "all 4 tasks were waiting for the lock of A ($key_a); killed its holder"
 t0=$SECONDS
-until [ -f "$first" ]; do
-  [ $((SECONDS - t0)) -lt 300 ] || fail "task 2 wrote no output in 300 s"
-  running "$job" || fail "the array ended before task 2 could be cancelled"
-  sleep 0.05
+until [ "$(waiting_for "$key_b")" = 4 ]; do
+  [ $((SECONDS - t0)) -lt 120 ] || fail "$(waiting_for "$key_b") of 4 tasks wait for the lock of B after 120 s"
+  sleep 0.1
 done
+[ -f "$work/out/caterpillar-curl.glb" ] || fail "task 2 waits for B without having written its job on A"
 scancel "${job}_2"
-say "cancelled task ${job}_2 after its first output"
 for _ in $(seq 200); do [ "$(task_state "$job" 2)" = CANCELLED ] && break; sleep 0.1; done
-[ "$(task_state "$job" 2)" = CANCELLED ] || fail "task 2 is $(task_state "$job" 2), not CANCELLED (it finished before the cancel?)"
+[ "$(task_state "$job" 2)" = CANCELLED ] || fail "task 2 is $(task_state "$job" 2), not CANCELLED"
+say "cancelled task ${job}_2 (1 of its 3 jobs done)"
+release b
 wait_done "$job" 300
 for i in 0 1 3; do [ "$(task_state "$job" $i)" = COMPLETED ] || fail "task $i ended $(task_state "$job" $i)"; done
-[ -f "$work/out/blob-curl.glb" ] && fail "task 2 wrote its last output before the cancel; nothing left to resume"
+[ -f "$work/out/snake-curl.glb" ] && fail "the cancelled task 2 wrote its job 6"
 for f in "$work"/out/* "$work"/cache/*; do
   case "$f" in *.tmp-*) fail "the cancelled task left a temporary file: $f" ;; esac
 done
@@ -256,9 +274,9 @@ wait_done "$job" 300
   fail "dtx batch --merge-reports: $(tail -n 1 "$tmp/merge.out")"
 python3 "$here/tests/schema_check.py" "$here/schemas/batch-merged.schema.json" "$work/merged.json" ||
   fail "the merged report does not match schemas/batch-merged.schema.json"
-python3 - "$work" "$tmp/local/jobs.json" <<'EOF' || fail "report checks"
+python3 - "$work" "$tmp/local/jobs.json" "$key_a" "$key_b" <<'EOF' || fail "report checks"
 import json, sys
-work, manifest = sys.argv[1:]
+work, manifest, key_a, key_b = sys.argv[1:]
 jobs = json.load(open(manifest))["jobs"]
 merged = json.load(open(work + "/merged.json"))
 ok = True
@@ -276,7 +294,7 @@ check(len(merged["reports"]) == 4, f"{len(merged['reports'])} shard reports merg
 rerun = json.load(open(work + "/reports/shard-2.json"))
 st = {j["name"]: j["status"] for j in rerun["jobs"]}
 check(st.get("caterpillar-curl") == "skipped", f"the requeued task redid its finished job: {st}")
-check(st.get("blob-curl") == "ok", f"the requeued task did not complete its missing job: {st}")
+check(st.get("snake-curl") == "ok" and st.get("blob-curl") == "ok", f"the requeued task did not complete its missing jobs: {st}")
 check(sorted(j["index"] for j in rerun["jobs"]) == [2, 6, 10], "shard 2 ran other jobs than 2, 6, 10")
 # each correspondence computed by one task only; the others waited or read it
 computed = {}
@@ -284,17 +302,19 @@ for r in merged["jobs"]:
     if r.get("correspondence") == "computed":
         t = r["name"].split("-")[0]; computed[t] = computed.get(t, 0) + 1
 check(all(n == 1 for n in computed.values()), f"a correspondence was computed more than once: {computed}")
-# target A (jobs 0-3): every task waited for the killed holder; one took over,
-# the surviving first-run shards (0, 1, 3) read A from the cache or computed it
-for s in (0, 1, 3):
-    rep = json.load(open(f"{work}/reports/shard-{s}.json"))
-    check(any("waiting for test-holder" in w for w in rep["warnings"]), f"shard {s} did not wait for the held lock")
-a = [merged["jobs"][i].get("correspondence") for i in (0, 1, 3)]
-check(a.count("computed") <= 1 and a.count("cache") >= 2, f"target A's correspondence in shards 0, 1, 3: {a}")
-took_over = [w for w in merged["warnings"] if "test-holder" in w and "without writing" in w]
-check(len(took_over) <= 1, f"several tasks took over from the dead holder: {took_over}")
-for w in took_over:
-    print("slurm-test:  ", w, file=sys.stderr)
+# targets A and B: every task waited for the killed test holder; one took over,
+# the surviving first-run shards (0, 1, 3) read the entry from the cache or computed it
+for key, first in ((key_a, 0), (key_b, 4)):
+    for s in (0, 1, 3):
+        rep = json.load(open(f"{work}/reports/shard-{s}.json"))
+        check(any("waiting for test-holder" in w and key in w for w in rep["warnings"]),
+              f"shard {s} did not wait for the held lock of {key}")
+    c = [merged["jobs"][first + i].get("correspondence") for i in (0, 1, 3)]
+    check(c.count("computed") <= 1 and c.count("cache") >= 2, f"{key} in shards 0, 1, 3: {c}")
+    took_over = [w for w in merged["warnings"] if "test-holder" in w and "without writing" in w and key in w]
+    check(len(took_over) <= 1, f"several tasks took over from the dead holder: {took_over}")
+    for w in took_over:
+        print("slurm-test:  ", w, file=sys.stderr)
 sys.exit(0 if ok else 1)
 EOF
 # byte-identical outputs (and correspondence files) to the local run; no leftovers
