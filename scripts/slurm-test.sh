@@ -82,7 +82,7 @@ pids+=($!)
 export SLURM_CONF="$tmp/slurm.conf"
 cat >"$SLURM_CONF" <<EOF
 ClusterName=dtxtest
-SlurmctldHost=$node
+SlurmctldHost=$node(127.0.0.1)
 SlurmctldPort=$port
 SlurmdPort=$((port + 1))
 SlurmUser=root
@@ -109,7 +109,7 @@ ReturnToService=2
 KillWait=10
 # 4 CPUs whatever the machine has, so that 4 one-CPU array tasks run at once
 SlurmdParameters=config_overrides
-NodeName=$node CPUs=4 RealMemory=4000 State=UNKNOWN
+NodeName=$node NodeAddr=127.0.0.1 CPUs=4 RealMemory=4000 State=UNKNOWN
 PartitionName=dtx Nodes=$node Default=YES MaxTime=60 State=UP
 EOF
 for _ in $(seq 50); do [ -S "$tmp/munge.sock" ] && break; sleep 0.1; done
