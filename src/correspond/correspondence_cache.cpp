@@ -387,24 +387,29 @@ CorrespondResult load_or_compute(const std::string& cache_dir, const TriMesh& so
   // Someone must compute it: take the entry's lock, so that only one does.
   const double timeout = cache_lock_timeout();
   std::string holder;
-  CacheLock lock(path, timeout, [&](const std::string& h) {
-    holder = h.empty() ? "another process" : h;
-    if (diag)
-      diag->warn("waiting for " + holder + " computing " + path + " (lock " + path + ".lock, up to " +
-                 fmt_seconds(timeout) + ")");
-  });
-  if (lock.held()) {
+  std::optional<CacheLock> lock;
+  try {
+    lock.emplace(path, timeout, [&](const std::string& h) {
+      holder = h.empty() ? "another process" : h;
+      if (diag)
+        diag->warn("waiting for " + holder + " computing " + path + " (lock " + path + ".lock, up to " +
+                   fmt_seconds(timeout) + ")");
+    });
+  } catch (const WriteError& e) {  // e.g. a read-only cache folder: compute, as without a cache
+    if (diag) diag->warn(std::string(e.what()) + "; computing " + path + " without the lock");
+  }
+  if (lock && lock->held()) {
     // Written meanwhile by the process we waited for (or between our first look and the lock)?
     if (auto r = try_read(true)) return std::move(*r);
     if (!holder.empty() && diag)
-      diag->warn("after " + fmt_seconds(lock.waited_seconds()) + ", " + holder + " released " + path +
+      diag->warn("after " + fmt_seconds(lock->waited_seconds()) + ", " + holder + " released " + path +
                  ".lock without writing " + path + " (it died or failed); computing it here");
-  } else if (diag) {
-    if (lock.unsupported())
-      diag->warn(lock.path() + ": the file system does not support locks; other processes may compute " + path +
+  } else if (lock && diag) {
+    if (lock->unsupported())
+      diag->warn(lock->path() + ": the file system does not support locks; other processes may compute " + path +
                  " at the same time");
     else
-      diag->warn("gave up after " + fmt_seconds(lock.waited_seconds()) + " waiting for " + holder + " computing " +
+      diag->warn("gave up after " + fmt_seconds(lock->waited_seconds()) + " waiting for " + holder + " computing " +
                  path + " (DTX_CACHE_LOCK_TIMEOUT); computing it here too");
   }
   CorrespondResult r = correspond(source, target, markers, options, diag);
