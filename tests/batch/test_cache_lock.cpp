@@ -78,7 +78,7 @@ struct Holder {
 
 }  // namespace
 
-TEST_CASE("the cache lock excludes other processes; when its holder is killed a waiter takes over") {
+TEST_CASE("the cache lock excludes other processes, and when its holder is killed a waiter takes over") {
   const fs::path dir = dtx::test::fresh_dir("cache-lock");
   const std::string entry = (dir / "corr-test.dtxcorr").string();
   Holder holder(entry);

@@ -142,7 +142,7 @@ TEST_CASE("--merge-reports refuses reports of another manifest, a job that does 
   CHECK_FALSE(fs::exists(dir / "merged.json"));  // no partial output
 }
 
-TEST_CASE("--list prints the jobs of a shard; with Slurm's variables --shard auto picks the same shard") {
+TEST_CASE("--list prints the jobs of a shard, and with Slurm's variables --shard auto picks the same shard") {
   const fs::path dir = dtx::test::fresh_dir("list");
   const std::string m = make_manifest(dir, 7);
   const auto r = run(dtx_exe() + " batch " + quote(m) + " --shard 1/3 --list");
