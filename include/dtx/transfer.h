@@ -8,6 +8,7 @@
 #include <cstddef>
 #include <memory>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include <Eigen/Core>
@@ -25,6 +26,48 @@ struct VertexPin {
   int target = -1;
   bool operator==(const VertexPin&) const = default;
 };
+
+//! How the engine turns source gradients into the target's frame.
+enum class Orientation {
+  Auto,      //!< decided from the measured rotation (choose_orientation)
+  Identity,  //!< no rotation: eq. 5 as written
+  Fitted,    //!< the measured rotation, whatever it is
+  Snapped,   //!< (result only) the nearest of the 24 axis-aligned rotations
+};
+//! "auto", "identity", "fitted", "snapped".
+const char* orientation_name(Orientation o) noexcept;
+//! Parses "auto" | "identity" | "fitted". \throw UsageError otherwise
+Orientation parse_orientation(const std::string& name);
+
+//! Auto thresholds, from measurements (docs/transfer.md): a rotation within
+//! kIdentityDegrees of the identity is taken as the identity (different
+//! shapes standing in the same frame measure up to ~10 degrees), one within
+//! kSnapDegrees of an axis-aligned rotation (Z-up vs Y-up, facing -Z vs +Z)
+//! is snapped to it, anything else is used as measured.
+inline constexpr double kIdentityDegrees = 15.0;
+inline constexpr double kSnapDegrees = 15.0;
+
+struct OrientationChoice {
+  Orientation used = Orientation::Identity;  //!< Identity, Snapped or Fitted
+  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();  //!< the rotation applied to gradients
+  double measured_degrees = 0;  //!< angle of the measured rotation from the identity
+  double snap_degrees = 0;      //!< its angle from the nearest axis-aligned rotation
+  double used_degrees = 0;      //!< angle of the rotation applied
+};
+
+//! Angle of a rotation matrix from the identity, in degrees.
+double rotation_degrees(const Eigen::Matrix3d& R);
+//! The axis-aligned rotation (a signed permutation with determinant 1, one of
+//! 24) nearest to \p R.
+Eigen::Matrix3d nearest_axis_rotation(const Eigen::Matrix3d& R);
+//! The gradient rotation for \p requested given the measured source->target
+//! rotation \p measured (need not be exactly orthonormal; its closest
+//! rotation is used). Auto: Identity when the measured angle is below
+//! identity_degrees; Snapped when it lies within snap_degrees of an
+//! axis-aligned rotation; Fitted otherwise.
+OrientationChoice choose_orientation(const Eigen::Matrix3d& measured, Orientation requested,
+                                     double identity_degrees = kIdentityDegrees,
+                                     double snap_degrees = kSnapDegrees);
 
 struct TransferOptions {
   //! Target vertices that follow source vertices exactly. They are eliminated
@@ -49,15 +92,21 @@ struct TransferOptions {
   //! threads: 1 was 1.3-2.5x faster than 2 on the 2-core machine.
   int solve_blas_threads = 1;
   //! Linear map taking source displacements to target displacements (used
-  //! for anchoring translations and pins). Unset: scale * rotation of the
-  //! Umeyama similarity fitted to paired rest triangle centroids.
+  //! for anchoring translations and pins). Unset: scale * the gradient
+  //! rotation chosen below, the scale of the Umeyama similarity fitted to
+  //! paired rest triangle centroids.
   std::optional<Eigen::Matrix3d> displacement_map;
-  //! Express source gradients in the target's frame, S' = R S R^T with R the
-  //! rotation of displacement_map, so a target that faces another way than
-  //! its source (or lies on its side) moves in its own frame. For aligned
-  //! meshes R is (close to) the identity. false: eq. 5 as written, with
-  //! gradients in world axes.
-  bool rotate_gradients = true;
+  //! How source gradients are turned into the target's frame (S' = R S R^T):
+  //! Auto decides from measured_rotation (see choose_orientation), Identity is
+  //! eq. 5 as written (gradients in world axes), Fitted uses measured_rotation as it is.
+  Orientation orientation = Orientation::Auto;
+  //! Source -> target rotation measured from the markers (the correspond
+  //! stage's pre-alignment, marker_similarity()). Unset: the rotation of the
+  //! similarity fitted to paired rest triangle centroids.
+  std::optional<Eigen::Matrix3d> measured_rotation;
+  //! Auto thresholds (degrees); see choose_orientation and docs/transfer.md.
+  double identity_degrees = kIdentityDegrees;
+  double snap_degrees = kSnapDegrees;
 };
 
 struct TransferStats {
@@ -87,6 +136,7 @@ struct TransferStats {
   double backsub_seconds = 0;           //!< CHOLMOD back-substitutions
   double finish_seconds = 0;            //!< anchoring, pins, output positions
   Eigen::Matrix3d displacement_map = Eigen::Matrix3d::Identity();  //!< scale*rotation used
+  OrientationChoice orientation;  //!< gradient rotation chosen, and the angles it was chosen from
 };
 
 //! Pairs (i, i) for every triangle when \p source and \p target have the same

@@ -113,7 +113,7 @@ TEST_CASE("reduced system equals the paper's full system with fourth vertices", 
   const Points frame = smooth_deform(source.V, 0.8, rng, 0.02);
 
   TransferOptions paper;
-  paper.rotate_gradients = false;  // eq. 5 exactly as written
+  paper.orientation = Orientation::Identity;  // eq. 5 exactly as written
   const DeformationTransfer dt(source, target, pairs, paper);
   const Points X = dt.solve(frame);
   const Points Y = full_system_solve(source, frame, target, pairs, 5, X.row(5));
@@ -145,7 +145,7 @@ TEST_CASE("a rigid motion of the source moves a different target rigidly", "[tra
   target.V.rowwise() += Eigen::RowVector3d(4, -2, 1);
   const Correspondence pairs = identity_correspondence(source, target);
   TransferOptions world;
-  world.rotate_gradients = false;  // gradients in world axes (eq. 5 as written)
+  world.orientation = Orientation::Identity;  // gradients in world axes (eq. 5 as written)
   const DeformationTransfer dt(source, target, pairs, world);
   const Eigen::Matrix3d L = dt.stats().displacement_map;
   const double scale = bbox_diagonal(target.V);
@@ -168,7 +168,12 @@ TEST_CASE("a rigid motion of the source moves a different target rigidly", "[tra
     const Points Y = dt.solve(moved);
     const Eigen::RowVector3d expect = t * L.transpose();
     CHECK(((Y - target.V).rowwise() - expect).cwiseAbs().maxCoeff() < 1e-12 * scale);
-    CHECK((L - 2.5 * Q).norm() < 0.2);  // the similarity found is close to the one applied
+    // Displacements are mapped in the frame of the gradients: world axes here,
+    // the fitted rotation when the target's orientation is taken into account.
+    CHECK((L - 2.5 * Eigen::Matrix3d::Identity()).norm() < 0.2);
+    TransferOptions fitted;
+    fitted.orientation = Orientation::Fitted;
+    CHECK((DeformationTransfer(source, target, pairs, fitted).stats().displacement_map - 2.5 * Q).norm() < 0.2);
   }
 }
 
