@@ -6,6 +6,8 @@
 //! See docs/correspondence.md.
 
 #include <cmath>
+
+#include <Eigen/Core>
 #include <string>
 #include <vector>
 
@@ -68,6 +70,19 @@ struct CorrespondResult {
   Points fitted;         //!< #V_source by 3: the fitted source, in the target's frame
   CorrespondReport report;
 };
+
+//! The similarity x -> scale * rotation * x + translation (Umeyama) taking
+//! the markers' source positions to their target positions: the fit's
+//! pre-alignment, and the rotation the transfer stage decides its
+//! orientation from (TransferOptions::measured_rotation).
+struct MarkerSimilarity {
+  double scale = 1;
+  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();
+  Eigen::Matrix3d linear = Eigen::Matrix3d::Identity();  //!< scale * rotation, as fitted
+  Eigen::Vector3d translation = Eigen::Vector3d::Zero();
+};
+//! \throw CorrespondenceError (markers out of range, fewer than 3, collinear or coincident)
+MarkerSimilarity marker_similarity(const TriMesh& source, const TriMesh& target, const std::vector<Marker>& markers);
 
 //! Deforms `source` toward `target` (both welded solver meshes): similarity
 //! pre-alignment (Umeyama) on the markers, then the two-phase minimization of

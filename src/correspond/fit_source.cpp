@@ -30,6 +30,31 @@ int find_root(std::vector<int>& parent, int v) {
 
 }  // namespace
 
+MarkerSimilarity marker_similarity(const TriMesh& source, const TriMesh& target, const std::vector<Marker>& markers) {
+  const int k_markers = static_cast<int>(markers.size());
+  if (k_markers < 3)
+    throw CorrespondenceError("fit_source: " + std::to_string(k_markers) +
+                              " markers; the similarity pre-alignment needs at least 3 non-collinear ones");
+  Eigen::Matrix3Xd ms(3, k_markers), mt(3, k_markers);
+  for (int i = 0; i < k_markers; ++i) {
+    const Marker& mk = markers[i];
+    if (mk.source < 0 || mk.source >= source.V.rows() || mk.target < 0 || mk.target >= target.V.rows())
+      throw CorrespondenceError("fit_source: marker " + std::to_string(i) + " (" + std::to_string(mk.source) + ", " +
+                                std::to_string(mk.target) + ") is out of range");
+    ms.col(i) = source.V.row(mk.source).transpose();
+    mt.col(i) = target.V.row(mk.target).transpose();
+  }
+  const Eigen::Matrix4d sim = Eigen::umeyama(ms, mt, true);
+  MarkerSimilarity out;
+  out.linear = sim.topLeftCorner<3, 3>();
+  out.scale = std::cbrt(out.linear.determinant());
+  if (!std::isfinite(out.scale) || !(out.scale > 0) || !sim.allFinite())
+    throw CorrespondenceError("fit_source: the markers do not determine a similarity (collinear or coincident markers)");
+  out.rotation = out.linear / out.scale;
+  out.translation = sim.block<3, 1>(0, 3);
+  return out;
+}
+
 Points fit_source(const TriMesh& source, const TriMesh& target, const std::vector<Marker>& markers,
                   const CorrespondOptions& options, CorrespondReport* report, Diagnostics* diag) {
   CorrespondReport local;
@@ -63,16 +88,10 @@ Points fit_source(const TriMesh& source, const TriMesh& target, const std::vecto
   if (k_markers < 3)
     throw CorrespondenceError("fit_source: " + std::to_string(k_markers) +
                               " markers; the similarity pre-alignment needs at least 3 non-collinear ones");
-  Eigen::Matrix3Xd ms(3, k_markers), mt(3, k_markers);
-  for (int i = 0; i < k_markers; ++i) {
-    ms.col(i) = source.V.row(markers[i].source).transpose();
-    mt.col(i) = target.V.row(markers[i].target).transpose();
-  }
-  const Eigen::Matrix4d sim = Eigen::umeyama(ms, mt, true);
-  const Eigen::Matrix3d sR = sim.topLeftCorner<3, 3>();
-  const double scale = std::cbrt(sR.determinant());
-  if (!std::isfinite(scale) || !(scale > 0) || !sim.allFinite())
-    throw CorrespondenceError("fit_source: the markers do not determine a similarity (collinear or coincident markers)");
+  const MarkerSimilarity ms = marker_similarity(source, target, markers);
+  const double scale = ms.scale;
+  const Eigen::Matrix3d sR = ms.linear;
+  const Eigen::Vector3d shift = ms.translation;
   rep.markers = k_markers;
   rep.prealign_scale = scale;
 
@@ -85,7 +104,7 @@ Points fit_source(const TriMesh& source, const TriMesh& target, const std::vecto
   TriMesh tgt{(target.V.rowwise() - origin) / unit, target.F};
   Points Y0(n, 3);
   for (int v = 0; v < n; ++v)
-    Y0.row(v) = ((sR * source.V.row(v).transpose() + sim.block<3, 1>(0, 3)).transpose() - origin) / unit;
+    Y0.row(v) = ((sR * source.V.row(v).transpose() + shift).transpose() - origin) / unit;
   rep.prealign_seconds = seconds_since(t_begin);
 
   // --- unknowns: free vertices, then one fourth vertex per valid triangle --
