@@ -17,6 +17,7 @@ enum class ErrorKind : int {
   Solver = 6,          //!< sparse factorization or solve failed
   Write = 7,           //!< output could not be written
   Interrupted = 8,     //!< SIGINT/SIGTERM received
+  Quality = 10,        //!< result below a quality limit the caller set (--max-fit-distance, --max-folds)
 };
 
 //! Base class of every dtx exception.
@@ -57,6 +58,12 @@ class WriteError : public Error {
 class InterruptedError : public Error {
  public:
   explicit InterruptedError(const std::string& m) : Error(ErrorKind::Interrupted, m) {}
+};
+
+//! The run worked but its result fails a quality limit the caller set.
+class QualityError : public Error {
+ public:
+  explicit QualityError(const std::string& m) : Error(ErrorKind::Quality, m) {}
 };
 
 //! Short stable name of an error kind ("input", "solver", ...), used in reports.

@@ -36,7 +36,22 @@ struct RetargetSettings {
   double max_error = 0;                    //!< relative to bbox diagonal; 0 = one target per frame
   bool keep_target_rig = false;
   double threshold = 0;                    //!< compatible-triangle threshold, mean target edge lengths; 0 = default (1)
+  std::string orientation = "auto";        //!< auto | identity | fitted: gradient rotation (docs/transfer.md)
+  //! Quality gate: fail (QualityError, no output) when the fit's mean distance
+  //! (fraction of the target's bbox diagonal) exceeds this; < 0 = no limit.
+  double max_fit_distance = -1;
+  //! Quality gate: fail when a transferred frame folds more target triangles than this; < 0 = no limit.
+  int max_folds = -1;
 };
+
+//! Warning levels of the quality gate (docs/transfer.md, "Quality gate"):
+//! good markers give a mean fit distance of 0.0011-0.0016 of the diagonal,
+//! markers in the wrong axes 0.008.
+inline constexpr double kWarnFitDistance = 0.004;
+//! A frame folding more than the source's own worst frame plus this fraction
+//! of the target's triangles (at least kWarnFoldsMin) is warned about.
+inline constexpr double kWarnFoldsFraction = 0.005;
+inline constexpr int kWarnFoldsMin = 10;
 
 //! Validates option values and combinations. \throw UsageError
 void validate(const RetargetSettings& settings);
@@ -50,6 +65,7 @@ struct RunReport {
   std::vector<std::string> outputs;
   std::vector<std::pair<std::string, double>> timings;  //!< phase, seconds (in order)
   std::map<std::string, double> counts;                 //!< named figures
+  std::map<std::string, std::string> choices;           //!< named decisions (e.g. orientation)
   std::vector<std::string> warnings;
   void time(const std::string& phase, double seconds) { timings.emplace_back(phase, seconds); }
 };

@@ -68,6 +68,7 @@ std::string job_hash(const RetargetSettings& s) {
             {"max-error", s.max_error},
             {"keep-target-rig", s.keep_target_rig},
             {"threshold", s.threshold},
+            {"orientation", s.orientation},
             {"output", fs::path(s.output).filename().string()}};
   json frames = json::array();
   for (const auto& f : s.source_frames) frames.push_back(hash_or_missing(f));

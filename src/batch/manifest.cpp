@@ -74,6 +74,13 @@ void apply(RetargetSettings& s, const std::string& key, const json& v, const fs:
   else if (key == "max-error") s.max_error = num();
   else if (key == "keep-target-rig") s.keep_target_rig = flag();
   else if (key == "threshold") s.threshold = num();
+  else if (key == "orientation") s.orientation = str();
+  else if (key == "max-fit-distance") s.max_fit_distance = num();
+  else if (key == "max-folds") {
+    if (!v.is_number_integer() || v.get<long long>() < 0 || v.get<long long>() > 2147483647)
+      throw InputError(at + ": expected a non-negative integer");
+    s.max_folds = static_cast<int>(v.get<long long>());
+  }
   else
     throw InputError(at + ": unknown option (options are named as the `dtx retarget` flags, e.g. \"max-error\")");
 }

@@ -7,6 +7,7 @@
 #include <functional>
 #include <future>
 #include <mutex>
+#include <optional>
 
 #include "batch/pipeline_util.h"
 #include "dtx/atomic_file.h"
@@ -85,6 +86,9 @@ void validate(const RetargetSettings& s) {
   if (s.max_error > 0 && s.mode == "targets")
     throw UsageError("--max-error builds a basis of frames; it does not apply to --mode targets");
   if (s.fps < 0 || s.max_error < 0 || s.threshold < 0) throw UsageError("--fps, --max-error, --threshold must be >= 0");
+  parse_orientation(s.orientation);
+  if (s.max_fit_distance >= 0 && s.markers.empty())
+    throw UsageError("--max-fit-distance limits the fit computed from --markers; give --markers too");
 }
 
 namespace {
@@ -187,6 +191,12 @@ Frames gather_frames(const RetargetSettings& s, const Side& src, Diagnostics& di
   return fr;
 }
 
+std::string format_fraction(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.4g", x);
+  return buf;
+}
+
 std::string settings_key(double threshold) { return "threshold=" + std::to_string(threshold); }
 
 }  // namespace
@@ -222,6 +232,7 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
   const std::string src_hash = hash_mesh(src.welded.mesh), tgt_hash = hash_mesh(tgt.welded.mesh);
   std::shared_ptr<const Correspondence> corr;
   std::string corr_key;
+  std::optional<Eigen::Matrix3d> measured_rotation;  // from the markers' pre-alignment
   if (!s.correspondence.empty()) {
     report.inputs.push_back({"correspondence", s.correspondence, hash_file(s.correspondence)});
     corr_key = "file:" + hash_file(s.correspondence) + src_hash + tgt_hash;
@@ -242,18 +253,30 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
     CorrespondOptions co;
     if (s.threshold > 0) co.threshold = s.threshold;
     corr_key = "markers:" + src_hash + tgt_hash + hash_markers(markers) + settings_key(co.threshold);
-    corr = shared->get<Correspondence>(corr_key, [&]() -> std::shared_ptr<const Correspondence> {
-      CorrespondResult r = s.cache_dir.empty()
-                               ? correspond(src.welded.mesh, tgt.welded.mesh, markers, co, &diag)
-                               : load_or_compute(s.cache_dir, src.welded.mesh, tgt.welded.mesh, markers, co, &diag);
-      report.counts["pairs"] = static_cast<double>(r.pairs.size());
-      report.counts["fit_mean_distance"] = r.report.mean_distance;
-      report.counts["fit_max_distance"] = r.report.max_distance;
-      report.counts["flipped_triangles"] = r.report.flipped_triangles;
-      report.counts["correspondence_from_cache"] = r.report.from_cache ? 1 : 0;
-      if (!s.fitted.empty()) detail::write_obj(s.fitted, r.fitted, src.welded.mesh.F);
-      return std::make_shared<const Correspondence>(std::move(r.pairs));
+    measured_rotation = marker_similarity(src.welded.mesh, tgt.welded.mesh, markers).rotation;
+    const auto fit = shared->get<CorrespondResult>(corr_key, [&]() -> std::shared_ptr<const CorrespondResult> {
+      return std::make_shared<const CorrespondResult>(
+          s.cache_dir.empty() ? correspond(src.welded.mesh, tgt.welded.mesh, markers, co, &diag)
+                              : load_or_compute(s.cache_dir, src.welded.mesh, tgt.welded.mesh, markers, co, &diag));
     });
+    const CorrespondReport& fr_report = fit->report;
+    report.counts["fit_mean_distance"] = fr_report.mean_distance;
+    report.counts["fit_max_distance"] = fr_report.max_distance;
+    report.counts["flipped_triangles"] = fr_report.flipped_triangles;
+    report.counts["correspondence_from_cache"] = fr_report.from_cache ? 1 : 0;
+    // Quality gate, fit part: before any work or output.
+    if (s.max_fit_distance >= 0 && fr_report.mean_distance > s.max_fit_distance)
+      throw QualityError(s.markers + ": the fit of the source onto the target is poor: mean distance " +
+                         format_fraction(fr_report.mean_distance) + " of the target's bbox diagonal, above " +
+                         "--max-fit-distance " + format_fraction(s.max_fit_distance) +
+                         " (good markers give about 0.0016); check that the markers pair the same body points, "
+                         "in the same axes");
+    if (fr_report.mean_distance > kWarnFitDistance)
+      diag.warn(s.markers + ": the fit of the source onto the target is poor (mean distance " +
+                format_fraction(fr_report.mean_distance) + " of the target's bbox diagonal; good markers give "
+                "about 0.0016): check that the markers pair the same body points, in the same axes");
+    if (!s.fitted.empty()) detail::write_obj(s.fitted, fit->fitted, src.welded.mesh.F);
+    corr = std::shared_ptr<const Correspondence>(fit, &fit->pairs);
   } else {
     try {
       corr_key = "identity:" + src_hash + tgt_hash;
@@ -270,6 +293,8 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
 
   // transfer: factor once per (target, correspondence, pins)
   TransferOptions to;
+  to.orientation = parse_orientation(s.orientation);
+  to.measured_rotation = measured_rotation;
   if (!s.pins.empty()) {
     to.pins = load_pins(s.pins, src, tgt);
     report.inputs.push_back({"pins", s.pins, hash_file(s.pins)});
@@ -277,7 +302,7 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
   std::string pin_key;
   for (const VertexPin& p : to.pins) pin_key += std::to_string(p.source) + ">" + std::to_string(p.target) + ";";
   const auto engine = shared->get<DeformationTransfer>(
-      "transfer:" + corr_key + ":" + hash_bytes(pin_key) + src_hash + tgt_hash,
+      "transfer:" + corr_key + ":" + hash_bytes(pin_key) + src_hash + tgt_hash + ":" + s.orientation,
       [&]() -> std::shared_ptr<const DeformationTransfer> {
         return std::make_shared<const DeformationTransfer>(src.welded.mesh, tgt.welded.mesh, *corr, to, &diag);
       });
@@ -286,6 +311,9 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
   report.counts["degenerate_target_triangles"] = st.degenerate_target_triangles;
   report.counts["unmatched_target_triangles"] = st.unmatched_target_triangles;
   report.counts["factor_seconds"] = st.factor_seconds;
+  report.choices["orientation"] = orientation_name(st.orientation.used);
+  report.counts["orientation_measured_degrees"] = st.orientation.measured_degrees;
+  report.counts["orientation_degrees"] = st.orientation.used_degrees;
   report.time("factor", sw.lap());
 
   // Inverted triangles per frame, source and target, so a report shows
@@ -316,6 +344,16 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
   report.counts["target_flipped_triangles_max"] = tgt_flipped;
   report.counts["clips"] = static_cast<double>(fr.targets_mode ? fr.weight_animations.size() : fr.clips.size());
   report.time("transfer", sw.lap());
+
+  // Quality gate, fold part: before anything is written.
+  const int fold_allowance =
+      src_flipped + std::max(kWarnFoldsMin, static_cast<int>(kWarnFoldsFraction * double(tgt.welded.mesh.F.rows())));
+  const std::string folds_text = std::to_string(tgt_flipped) + " target triangles fold (crease past 90 degrees) in the worst frame, the source's own motion folds " + std::to_string(src_flipped);
+  if (s.max_folds >= 0 && tgt_flipped > s.max_folds)
+    throw QualityError(s.target + ": " + folds_text + ", above --max-folds " + std::to_string(s.max_folds) +
+                       "; check the markers (pairs of the same body points, in the same axes)");
+  if (tgt_flipped > fold_allowance)
+    diag.warn(s.target + ": " + folds_text + "; the markers may be wrong (pairs of the same body points, in the same axes)");
 
   // write
   if (!s.frames_obj.empty()) {

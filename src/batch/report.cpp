@@ -33,6 +33,7 @@ void write_report(const std::string& path, const std::string& command, const Run
               {"timings", timings},
               {"total_seconds", total},
               {"counts", r.counts},
+              {"choices", r.choices},
               {"warnings", r.warnings}};
   if (!error.empty()) doc["error"] = error;
   write_file_atomic(path, doc.dump(2) + "\n");

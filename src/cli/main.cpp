@@ -64,6 +64,16 @@ void add_retarget_options(CLI::App* c, dtx::RetargetSettings& s) {
   c->add_option("--threshold", s.threshold,
                 "compatible-triangle distance threshold, in mean target edge lengths (default 1)")
       ->check(CLI::NonNegativeNumber);
+  c->add_option("--orientation", s.orientation,
+                "gradient rotation: auto (identity, axis-aligned or fitted, from the markers), identity, fitted")
+      ->check(CLI::IsMember({"auto", "identity", "fitted"}));
+  c->add_option("--max-fit-distance", s.max_fit_distance,
+                "fail (exit 10, no output) when the fit's mean distance exceeds this fraction of the target's "
+                "bbox diagonal")
+      ->check(CLI::NonNegativeNumber);
+  c->add_option("--max-folds", s.max_folds,
+                "fail (exit 10, no output) when a transferred frame folds more target triangles than this")
+      ->check(CLI::NonNegativeNumber);
 }
 
 }  // namespace

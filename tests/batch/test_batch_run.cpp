@@ -124,3 +124,34 @@ TEST_CASE("SIGTERM during a batch leaves finished outputs intact and no partial 
   CHECK(resumed.code == 0);
   CHECK(outputs(dir).size() == 8);
 }
+
+TEST_CASE("a batch job with bad markers fails the quality gate (exit code 10, no output); the others run") {
+  const fs::path dir = dtx::test::fresh_dir("batch-gate");
+  json m = json::parse(dtx::read_file(kSamples + "markers.json"));
+  std::vector<json> targets;
+  for (const json& e : m["markers"]) targets.push_back(e["target"]);
+  for (std::size_t k = 0; k < targets.size(); ++k) m["markers"][k]["target"] = targets[(k + 2) % targets.size()];
+  m.erase("$schema");
+  dtx::write_file_atomic((dir / "shuffled.json").string(), m.dump());
+  const json manifest = {
+      {"defaults", {{"source", kSamples + "source.gltf"}, {"target", kSamples + "target.gltf"}, {"max-fit-distance", 0.004},
+                    {"orientation", "auto"}, {"max-folds", 100}}},
+      {"jobs", json::array({{{"name", "good"}, {"markers", kSamples + "markers.json"}, {"output", "good.glb"}},
+                            {{"name", "bad"}, {"markers", "shuffled.json"}, {"output", "bad.glb"}}})}};
+  const std::string path = (dir / "jobs.json").string();
+  dtx::write_file_atomic(path, manifest.dump(1));
+  const std::string report = (dir / "report.json").string();
+  const auto r = run(std::string(DTX_EXE) + " -q batch " + quote(path) + " --jobs 1 --report " + quote(report));
+  INFO(r.out << r.err);
+  CHECK(r.code == 9);
+  CHECK(fs::exists(dir / "good.glb"));
+  CHECK(!fs::exists(dir / "bad.glb"));
+  const json rep = json::parse(dtx::read_file(report));
+  for (const json& j : rep["jobs"]) {
+    if (j["name"] == "good") CHECK(j["status"] == "ok");
+    if (j["name"] == "bad") {
+      CHECK(j["status"] == "failed");
+      CHECK(j["exit_code"] == 10);
+    }
+  }
+}
