@@ -43,7 +43,7 @@ TEST_CASE("choose_orientation: small turns are the identity, near-axis turns sna
         const OrientationChoice c = choose_orientation(A * turn(deg, oblique), Orientation::Auto);
         CHECK(c.used == Orientation::Snapped);
         CHECK((c.rotation - A).cwiseAbs().maxCoeff() < 1e-12);
-        CHECK(c.snap_degrees == Approx(deg).margin(1e-6));
+        CHECK(c.snap_degrees == Approx(deg).margin(1e-4));  // acos near 1
       }
     }
   }
