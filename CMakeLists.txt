@@ -79,16 +79,22 @@ target_include_directories(dtx_core PRIVATE ${XXHASH_INCLUDE_DIR})
 target_link_libraries(dtx_core PRIVATE ${XXHASH_LIBRARY} nlohmann_json::nlohmann_json)
 target_compile_definitions(dtx_core PRIVATE DTX_VERSION_STRING="${PROJECT_VERSION}")
 
+# src/gltf: tinygltf (the one TINYGLTF_IMPLEMENTATION) and GltfDocument, an
+# internal library that read and write both link privately.
+dtx_stage(gltf DEPS dtx_core)
+target_include_directories(dtx_gltf INTERFACE ${TINYGLTF_INCLUDE_DIR})
+dtx_private(gltf INCLUDES ${TINYGLTF_INCLUDE_DIR})
+
 dtx_stage(read DEPS dtx_core)
-dtx_private(read INCLUDES ${TINYGLTF_INCLUDE_DIR} LIBS draco::draco OpenMeshCore nlohmann_json::nlohmann_json)
+dtx_private(read LIBS dtx_gltf draco::draco OpenMeshCore nlohmann_json::nlohmann_json)
 
 dtx_stage(prepare DEPS dtx_core)
 dtx_stage(sample DEPS dtx_read)
 dtx_stage(correspond DEPS dtx_prepare CHOLMOD::CHOLMOD Threads::Threads)
 dtx_stage(transfer DEPS dtx_correspond dtx_prepare CHOLMOD::CHOLMOD Threads::Threads)
 dtx_private(correspond INCLUDES ${NANOFLANN_INCLUDE_DIR} LIBS nlohmann_json::nlohmann_json)
-dtx_stage(write DEPS dtx_read dtx_sample)
-dtx_private(write INCLUDES ${TINYGLTF_INCLUDE_DIR} LIBS nlohmann_json::nlohmann_json)
+dtx_stage(write DEPS dtx_sample)
+dtx_private(write LIBS dtx_gltf nlohmann_json::nlohmann_json)
 dtx_stage(preview DEPS dtx_read dtx_sample)
 dtx_private(preview LIBS PNG::PNG)
 dtx_stage(batch DEPS dtx_read dtx_prepare dtx_sample dtx_correspond dtx_transfer dtx_write)
@@ -96,7 +102,7 @@ dtx_private(batch LIBS nlohmann_json::nlohmann_json)
 
 add_library(dtx INTERFACE)
 target_link_libraries(dtx INTERFACE dtx_batch dtx_preview dtx_write dtx_correspond dtx_transfer
-                                    dtx_sample dtx_prepare dtx_read dtx_core)
+                                    dtx_sample dtx_prepare dtx_read dtx_gltf dtx_core)
 
 file(GLOB DTX_CLI_SOURCES CONFIGURE_DEPENDS src/cli/*.cpp)
 add_executable(dtx_cli ${DTX_CLI_SOURCES})

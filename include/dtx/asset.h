@@ -4,6 +4,8 @@
 //! skins and animations, in plain std/Eigen types. Static formats
 //! (OBJ/PLY/OFF/STL) become one node holding one mesh with one primitive.
 
+#include <cstdint>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -14,8 +16,10 @@
 
 namespace dtx {
 
-//! Opaque handle to the parsed source document (the glTF model), kept so the
-//! writer can carry materials, textures and other data through unchanged.
+//! Opaque handle to the parsed source document (the glTF model), kept only so
+//! the writer can carry materials, textures, images, cameras, extensions and
+//! extras through unchanged. Geometry, skins, node transforms and animations
+//! are read from the Asset's decoded data, never from the document.
 struct GltfDocument;
 
 enum class Interpolation { Linear, Step, CubicSpline };
@@ -26,6 +30,28 @@ struct MorphTarget {
   Eigen::MatrixX3d position;  //!< #V by 3 displacement, or empty
   Eigen::MatrixX3d normal;    //!< #V by 3 displacement, or empty
   Eigen::MatrixX3d tangent;   //!< #V by 3 displacement (xyz), or empty
+};
+
+//! How a glTF vertex attribute stores each component.
+enum class ComponentType { Int8, UInt8, Int16, UInt16, UInt32, Float };
+
+//! How an attribute was stored in the file, so a writer can store its decoded
+//! values the same way (normalized integers decode to [0,1] / [-1,1]).
+struct AttributeFormat {
+  ComponentType component = ComponentType::Float;
+  bool normalized = false;
+};
+
+//! A decoded vertex attribute other than POSITION, NORMAL, TANGENT, JOINTS_n
+//! and WEIGHTS_n (those have their own fields): TEXCOORD_n, COLOR_n, custom
+//! `_NAME` attributes.
+struct VertexAttribute {
+  std::string name;        //!< "TEXCOORD_0", "COLOR_0", "_CUSTOM", ...
+  //! #V by 1..4 (SCALAR..VEC4), or by 4/9/16 (MAT2/3/4, column-major) when
+  //! matrix is set; normalized integers decoded, sparse data applied.
+  Eigen::MatrixXd values;
+  AttributeFormat format;  //!< as stored
+  bool matrix = false;
 };
 
 //! One glTF primitive, decoded (sparse, normalized, quantized and Draco data
@@ -45,6 +71,16 @@ struct Primitive {
   Eigen::MatrixXd weights;
   std::vector<MorphTarget> targets;
   std::vector<std::string> attributes;  //!< attribute names, sorted ("JOINTS_0", "POSITION", "TEXCOORD_0", ...)
+  //! Every attribute not held above (TEXCOORD_n, COLOR_n, custom), decoded
+  //! once, in name order.
+  std::vector<VertexAttribute> other_attributes;
+  //! How each attribute named in `attributes` was stored (POSITION, NORMAL,
+  //! TANGENT, JOINTS_n, WEIGHTS_n and the others); Float when absent (static
+  //! formats).
+  std::map<std::string, AttributeFormat> formats;
+  //! Points and lines primitives (mode 0..3): their indices as stored, empty
+  //! when the primitive is not indexed. Triangle modes use `triangles`.
+  std::vector<std::uint32_t> indices;
   int material = -1;
   int mode = 4;        //!< glTF primitive mode as stored (4 = triangles)
   bool draco = false;  //!< decoded from KHR_draco_mesh_compression

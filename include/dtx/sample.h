@@ -7,6 +7,8 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Geometry>
+
 #include "dtx/asset.h"
 #include "dtx/diagnostics.h"
 #include "dtx/mesh.h"
@@ -60,6 +62,25 @@ struct Clip {
 std::vector<Clip> sample_animations(const Asset& asset, const SceneMesh& scene,
                                     const std::vector<int>& animations, const SampleOptions& options,
                                     Diagnostics& diag);
+
+//! Animatable state of one node.
+struct NodeState {
+  Eigen::Vector3d translation = Eigen::Vector3d::Zero();
+  Eigen::Quaterniond rotation = Eigen::Quaterniond::Identity();
+  Eigen::Vector3d scale = Eigen::Vector3d::Ones();
+  std::vector<double> weights;  //!< morph weights of the node's mesh (node.weights, else mesh.weights, else 0)
+};
+
+//! Nodes' static state, as stored (a zero rotation quaternion reads as identity).
+std::vector<NodeState> rest_state(const Asset& asset);
+
+//! World matrix of every node from per-node state (matrix nodes keep their
+//! matrix): the one node-transform function of dtx (sampling, the rest pose
+//! and the writer all use it). Parents come first; a node on a parent cycle
+//! is treated as a root. `pinned`: nodes whose world matrix is given instead
+//! (their descendants follow them), e.g. joints set to their bind pose.
+std::vector<Eigen::Affine3d> world_transforms(const Asset& asset, const std::vector<NodeState>& state,
+                                              const std::map<int, Eigen::Affine3d>& pinned = {});
 
 //! Rest pose with the given morph weights per mesh index (missing meshes: 0).
 Points pose_with_weights(const Asset& asset, const SceneMesh& scene,

@@ -18,7 +18,9 @@ T load(const unsigned char* p) {
   return v;
 }
 
-double component_value(const unsigned char* p, int component_type, bool normalized) {
+}  // namespace
+
+double gltf_component_value(const unsigned char* p, int component_type, bool normalized) {
   switch (component_type) {
     case TINYGLTF_COMPONENT_TYPE_BYTE: {
       const double c = load<std::int8_t>(p);
@@ -49,6 +51,8 @@ double component_value(const unsigned char* p, int component_type, bool normaliz
   }
   return 0.0;
 }
+
+namespace {
 
 std::string component_name(int component_type) {
   switch (component_type) {
@@ -171,7 +175,7 @@ void AccessorReader::decode(const Span& span, bool normalized, double* out) cons
     double* row = out + i * std::size_t(n);
     for (int c = 0; c < layout.columns; ++c)
       for (int r = 0; r < layout.rows; ++r)
-        row[c * layout.rows + r] = component_value(e + std::size_t(c) * layout.column_stride + std::size_t(r * cs),
+        row[c * layout.rows + r] = gltf_component_value(e + std::size_t(c) * layout.column_stride + std::size_t(r * cs),
                                                    span.component_type, normalized);
   }
 }
@@ -236,6 +240,12 @@ AccessorData AccessorReader::read(int index, const std::string& what) const {
 
 AccessorData AccessorReader::read_as(int index, const std::string& what, const std::vector<int>& types,
                                      const std::vector<int>& component_types) const {
+  check_type(index, what, types, component_types);
+  return read(index, what);
+}
+
+void AccessorReader::check_type(int index, const std::string& what, const std::vector<int>& types,
+                                const std::vector<int>& component_types) const {
   const tinygltf::Accessor& a = accessor(index, what);
   if (std::find(types.begin(), types.end(), a.type) == types.end()) {
     std::string expected;
@@ -247,7 +257,6 @@ AccessorData AccessorReader::read_as(int index, const std::string& what, const s
       std::find(component_types.begin(), component_types.end(), a.componentType) == component_types.end())
     fail(what, "accessor " + std::to_string(index) + " has component type " + component_name(a.componentType) +
                    (a.normalized ? " (normalized)" : "") + ", which is not allowed here");
-  return read(index, what);
 }
 
 std::vector<std::uint32_t> AccessorReader::read_indices(int index, std::size_t vertex_count,

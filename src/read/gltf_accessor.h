@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "dtx/read.h"
-#include "read/tinygltf.h"
+#include "gltf/tinygltf.h"
 
 namespace dtx {
 
@@ -25,6 +25,8 @@ int gltf_type_components(int type);
 int gltf_component_size(int component_type);
 //! Name of a glTF accessor type ("VEC3"), for messages.
 std::string gltf_type_name(int type);
+//! One component at p as a double; normalized integers mapped to [0,1] / [-1,1].
+double gltf_component_value(const unsigned char* p, int component_type, bool normalized);
 
 //! Reads accessors of one model, checking every byte range before it is
 //! touched. Messages start with the file name and the caller's context.
@@ -41,6 +43,10 @@ class AccessorReader {
   //! (TINYGLTF_TYPE_*) and its component type one of `component_types` (empty: any).
   AccessorData read_as(int accessor, const std::string& what, const std::vector<int>& types,
                        const std::vector<int>& component_types = {}) const;
+
+  //! The type checks of read_as alone (for data decoded elsewhere, e.g. Draco).
+  void check_type(int accessor, const std::string& what, const std::vector<int>& types,
+                  const std::vector<int>& component_types = {}) const;
 
   //! Index list: SCALAR of unsigned byte/short/int, every value < vertex_count.
   std::vector<std::uint32_t> read_indices(int accessor, std::size_t vertex_count, const std::string& what) const;

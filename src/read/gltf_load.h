@@ -9,7 +9,7 @@
 #include <vector>
 
 #include "dtx/read.h"
-#include "read/gltf_document.h"
+#include "gltf/gltf_document.h"
 
 namespace dtx {
 

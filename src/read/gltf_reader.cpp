@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <map>
 #include <set>
 
 #include "dtx/error.h"
@@ -25,7 +26,7 @@ const std::vector<int> kQuantizable = {kFloat, kByte, kUByte, kShort, kUShort};
 class GltfConverter {
  public:
   GltfConverter(const tinygltf::Model& model, const std::string& file, Diagnostics& diag, const ReadOptions& options)
-      : model_(model), file_(file), diag_(diag), reader_(model, file, options) {}
+      : model_(model), file_(file), diag_(diag), options_(options), reader_(model, file, options) {}
 
   [[noreturn]] void fail(const std::string& what, const std::string& problem) const {
     throw InputError(file_ + ": " + what + ": " + problem);
@@ -50,43 +51,81 @@ class GltfConverter {
           fail(what, name + " of vertex " + std::to_string(r) + " is not finite (NaN or Inf)");
   }
 
-  Primitive primitive(int m, int p, bool draco) {
+  // An attribute's values: from the Draco data when it was compressed there
+  // (type-checked against its accessor), else decoded from its accessor.
+  AccessorData attribute(const std::string& name, int accessor, const std::string& what, const std::vector<int>& types,
+                         const std::vector<int>& component_types, const DracoData* draco) const {
+    if (draco)
+      if (auto it = draco->attributes.find(name); it != draco->attributes.end()) {
+        if (!types.empty()) reader_.check_type(accessor, what, types, component_types);
+        return it->second;
+      }
+    return types.empty() ? reader_.read(accessor, what) : reader_.read_as(accessor, what, types, component_types);
+  }
+
+  static ComponentType component_type(int gltf) {
+    switch (gltf) {
+      case kByte: return ComponentType::Int8;
+      case kUByte: return ComponentType::UInt8;
+      case kShort: return ComponentType::Int16;
+      case kUShort: return ComponentType::UInt16;
+      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: return ComponentType::UInt32;
+      default: return ComponentType::Float;
+    }
+  }
+
+  Primitive primitive(int m, int p, const DracoData* draco) {
     const tinygltf::Primitive& src = model_.meshes[std::size_t(m)].primitives[std::size_t(p)];
     const std::string what = mesh_label(m) + " primitive " + std::to_string(p);
     Primitive prim;
     prim.mode = src.mode < 0 ? TINYGLTF_MODE_TRIANGLES : src.mode;
     prim.material = src.material;
-    prim.draco = draco;
+    prim.draco = draco != nullptr;
     if (prim.material >= int(model_.materials.size()))
       fail(what, "material " + std::to_string(prim.material) + " does not exist");
     for (const auto& [name, a] : src.attributes) prim.attributes.push_back(name);
 
     auto pos = src.attributes.find("POSITION");
     if (pos == src.attributes.end()) fail(what, "no POSITION attribute");
-    const AccessorData P = reader_.read_as(pos->second, what + " POSITION", {TINYGLTF_TYPE_VEC3}, kQuantizable);
+    const AccessorData P =
+        attribute("POSITION", pos->second, what + " POSITION", {TINYGLTF_TYPE_VEC3}, kQuantizable, draco);
     const std::size_t nv = P.count;
     prim.position = as_matrix(P);
     require_finite(prim.position, what, "POSITION");
 
     // Every attribute is decoded once (bounds-checked) and must cover all vertices.
     for (const auto& [name, a] : src.attributes) {
-      if (name == "POSITION") continue;
-      AccessorData d = name == "NORMAL"    ? reader_.read_as(a, what + " NORMAL", {TINYGLTF_TYPE_VEC3}, {kFloat, kByte, kShort})
-                       : name == "TANGENT" ? reader_.read_as(a, what + " TANGENT", {TINYGLTF_TYPE_VEC4}, {kFloat, kByte, kShort})
-                                           : reader_.read(a, what + " " + name);
+      const tinygltf::Accessor& acc = reader_.accessor(a, what + " " + name);
+      prim.formats[name] = AttributeFormat{component_type(acc.componentType), acc.normalized};
+      if (name == "POSITION" || name.rfind("JOINTS_", 0) == 0 || name.rfind("WEIGHTS_", 0) == 0) continue;
+      AccessorData d =
+          name == "NORMAL"    ? attribute(name, a, what + " NORMAL", {TINYGLTF_TYPE_VEC3}, {kFloat, kByte, kShort}, draco)
+          : name == "TANGENT" ? attribute(name, a, what + " TANGENT", {TINYGLTF_TYPE_VEC4}, {kFloat, kByte, kShort}, draco)
+                              : attribute(name, a, what + " " + name, {}, {}, draco);
       if (d.count != nv)
         fail(what, "attribute " + name + " has " + std::to_string(d.count) + " elements, POSITION has " +
                        std::to_string(nv));
-      if (name == "NORMAL") prim.normal = as_matrix(d);
-      if (name == "TANGENT") prim.tangent = as_matrix(d);
+      if (name == "NORMAL") {
+        prim.normal = as_matrix(d);
+      } else if (name == "TANGENT") {
+        prim.tangent = as_matrix(d);
+      } else {
+        VertexAttribute va;
+        va.name = name;
+        va.values = as_matrix(d);
+        va.format = prim.formats[name];
+        va.matrix = acc.type == TINYGLTF_TYPE_MAT2 || acc.type == TINYGLTF_TYPE_MAT3 || acc.type == TINYGLTF_TYPE_MAT4;
+        prim.other_attributes.push_back(std::move(va));
+      }
     }
-    skin_attributes(src, what, nv, prim);
+    skin_attributes(src, what, nv, prim, draco);
     targets(m, src, what, nv, prim);
-    triangles(src, what, nv, prim);
+    triangles(src, what, nv, prim, draco);
     return prim;
   }
 
-  void skin_attributes(const tinygltf::Primitive& src, const std::string& what, std::size_t nv, Primitive& prim) {
+  void skin_attributes(const tinygltf::Primitive& src, const std::string& what, std::size_t nv, Primitive& prim,
+                       const DracoData* draco) {
     std::vector<AccessorData> J, W;
     std::vector<int> weight_types;
     for (int set = 0;; ++set) {
@@ -95,8 +134,12 @@ class GltfConverter {
       if (j == src.attributes.end() && w == src.attributes.end()) break;
       if (j == src.attributes.end() || w == src.attributes.end())
         fail(what, "JOINTS_" + std::to_string(set) + " and WEIGHTS_" + std::to_string(set) + " must come together");
-      J.push_back(reader_.read_as(j->second, what + " " + j->first, {TINYGLTF_TYPE_VEC4}, {kUByte, kUShort}));
-      W.push_back(reader_.read_as(w->second, what + " " + w->first, {TINYGLTF_TYPE_VEC4}, {kFloat, kUByte, kUShort}));
+      J.push_back(attribute(j->first, j->second, what + " " + j->first, {TINYGLTF_TYPE_VEC4}, {kUByte, kUShort}, draco));
+      W.push_back(
+          attribute(w->first, w->second, what + " " + w->first, {TINYGLTF_TYPE_VEC4}, {kFloat, kUByte, kUShort}, draco));
+      if (J.back().count != nv || W.back().count != nv)
+        fail(what, j->first + "/" + w->first + " have " + std::to_string(J.back().count) + "/" +
+                       std::to_string(W.back().count) + " elements, POSITION has " + std::to_string(nv));
       if (model_.accessors[std::size_t(j->second)].normalized) fail(what, j->first + " must not be normalized");
       const auto& wa = model_.accessors[std::size_t(w->second)];
       if (wa.componentType != kFloat && !wa.normalized) fail(what, w->first + " integer weights must be normalized");
@@ -161,9 +204,12 @@ class GltfConverter {
     }
   }
 
-  void triangles(const tinygltf::Primitive& src, const std::string& what, std::size_t nv, Primitive& prim) {
+  void triangles(const tinygltf::Primitive& src, const std::string& what, std::size_t nv, Primitive& prim,
+                 const DracoData* draco) {
     std::vector<std::uint32_t> idx;
-    if (src.indices >= 0) {
+    if (draco) {
+      idx = draco->indices;
+    } else if (src.indices >= 0) {
       idx = reader_.read_indices(src.indices, nv, what + " indices");
     } else {
       idx.resize(nv);
@@ -196,6 +242,7 @@ class GltfConverter {
         diag_.warn(file_ + ": " + what + ": " +
                    (prim.mode == TINYGLTF_MODE_POINTS ? std::string("points") : std::string("lines")) +
                    " primitive skipped (no triangles)");
+        if (src.indices >= 0) prim.indices = idx;  // kept so a writer can carry the primitive through
         break;
       default:
         fail(what, "unknown primitive mode " + std::to_string(prim.mode));
@@ -217,14 +264,21 @@ class GltfConverter {
     return names;
   }
 
-  Mesh mesh(int m, const std::set<std::pair<int, int>>& draco) {
+  Mesh mesh(int m, const std::map<std::pair<int, int>, DracoPrimitive>& draco) {
     const tinygltf::Mesh& src = model_.meshes[std::size_t(m)];
     Mesh out;
     out.name = src.name;
     out.weights = src.weights;
     out.target_names = target_names(m);
-    for (std::size_t p = 0; p < src.primitives.size(); ++p)
-      out.primitives.push_back(primitive(m, int(p), draco.count({m, int(p)}) > 0));
+    for (std::size_t p = 0; p < src.primitives.size(); ++p) {
+      auto d = draco.find({m, int(p)});
+      if (d == draco.end()) {
+        out.primitives.push_back(primitive(m, int(p), nullptr));
+      } else {
+        const DracoData data = decode_draco(model_, d->second, file_, diag_, options_);
+        out.primitives.push_back(primitive(m, int(p), &data));
+      }
+    }
     for (std::size_t p = 1; p < out.primitives.size(); ++p)
       if (out.primitives[p].targets.size() != out.primitives[0].targets.size())
         fail(mesh_label(m), "primitives have different numbers of morph targets");
@@ -439,6 +493,7 @@ class GltfConverter {
   const tinygltf::Model& model_;
   const std::string& file_;
   Diagnostics& diag_;
+  const ReadOptions& options_;
   AccessorReader reader_;
 };
 
@@ -446,15 +501,14 @@ class GltfConverter {
 
 Asset read_gltf(const std::string& path, const std::string& ext, Diagnostics& diag, const ReadOptions& options) {
   LoadedGltf loaded = load_gltf(path, diag, options);
-  tinygltf::Model& model = loaded.document->model;
+  const tinygltf::Model& model = loaded.document->model;
   Asset asset;
   asset.path = path;
   asset.format = ext;
   asset.extensions_used = model.extensionsUsed;
-  decompress_draco(model, loaded.draco, path, diag, options);
 
-  std::set<std::pair<int, int>> draco;
-  for (const DracoPrimitive& d : loaded.draco) draco.insert({d.mesh, d.primitive});
+  std::map<std::pair<int, int>, DracoPrimitive> draco;
+  for (const DracoPrimitive& d : loaded.draco) draco[{d.mesh, d.primitive}] = d;
   GltfConverter conv(model, path, diag, options);
   std::size_t triangles = 0;
   for (std::size_t m = 0; m < model.meshes.size(); ++m) {

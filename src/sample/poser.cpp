@@ -26,7 +26,8 @@ std::vector<NodeState> rest_state(const Asset& asset) {
   return s;
 }
 
-std::vector<Eigen::Affine3d> world_transforms(const Asset& asset, const std::vector<NodeState>& state) {
+std::vector<Eigen::Affine3d> world_transforms(const Asset& asset, const std::vector<NodeState>& state,
+                                              const std::map<int, Eigen::Affine3d>& pinned) {
   const int n = static_cast<int>(asset.nodes.size());
   std::vector<Eigen::Affine3d> world(n);
   std::vector<char> done(n, 0);
@@ -40,6 +41,11 @@ std::vector<Eigen::Affine3d> world_transforms(const Asset& asset, const std::vec
       const int j = *it;
       if (done[j]) continue;  // only on a parent cycle
       const Node& node = asset.nodes[j];
+      if (auto it = pinned.find(j); it != pinned.end()) {
+        world[j] = it->second;
+        done[j] = 1;
+        continue;
+      }
       Eigen::Affine3d local;
       if (node.matrix) {
         local.matrix() = *node.matrix;

@@ -12,21 +12,6 @@
 
 namespace dtx {
 
-//! Animatable state of one node.
-struct NodeState {
-  Eigen::Vector3d translation = Eigen::Vector3d::Zero();
-  Eigen::Quaterniond rotation = Eigen::Quaterniond::Identity();
-  Eigen::Vector3d scale = Eigen::Vector3d::Ones();
-  std::vector<double> weights;  //!< morph weights of the node's mesh (node.weights, else mesh.weights, else 0)
-};
-
-//! Nodes' static state, as stored.
-std::vector<NodeState> rest_state(const Asset& asset);
-
-//! World matrix of every node from per-node state (matrix nodes keep their
-//! matrix). Parents come first; a node on a parent cycle is treated as a root.
-std::vector<Eigen::Affine3d> world_transforms(const Asset& asset, const std::vector<NodeState>& state);
-
 class Poser {
  public:
   //! \throw UsageError if scene does not fit asset, InputError on bad skins

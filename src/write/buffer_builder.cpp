@@ -3,11 +3,29 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <cstdint>
 #include <limits>
 
-#include "write/accessor_io.h"
 
 namespace dtx {
+
+int component_size(int component_type) {
+  return std::max(0, tinygltf::GetComponentSizeInBytes(static_cast<std::uint32_t>(component_type)));
+}
+
+int component_count(int type) { return std::max(0, tinygltf::GetNumComponentsInType(type)); }
+
+int gltf_component_type(ComponentType c) {
+  switch (c) {
+    case ComponentType::Int8: return TINYGLTF_COMPONENT_TYPE_BYTE;
+    case ComponentType::UInt8: return TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE;
+    case ComponentType::Int16: return TINYGLTF_COMPONENT_TYPE_SHORT;
+    case ComponentType::UInt16: return TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT;
+    case ComponentType::UInt32: return TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT;
+    case ComponentType::Float: break;
+  }
+  return TINYGLTF_COMPONENT_TYPE_FLOAT;
+}
 
 namespace {
 std::size_t pad4(std::size_t n) { return (n + 3) & ~std::size_t(3); }
@@ -85,6 +103,74 @@ int BufferBuilder::add_floats(const Eigen::MatrixXd& rows, int type, int target,
     }
   }
   return idx;
+}
+
+namespace {
+// A decoded value as stored in an integer component type.
+template <class T>
+T to_integer(double x, bool normalized) {
+  constexpr double lo = double(std::numeric_limits<T>::min()), hi = double(std::numeric_limits<T>::max());
+  // glTF 2.0 §3.11: signed normalized values use max(c / max, -1); min() is never needed
+  const double q = std::round(normalized ? x * hi : x);
+  return T(std::clamp(q, normalized && lo < 0 ? -hi : lo, hi));
+}
+
+template <class T>
+double store(double x, bool normalized, unsigned char* p) {
+  const T v = to_integer<T>(x, normalized);
+  std::memcpy(p, &v, sizeof v);
+  return double(v);
+}
+}  // namespace
+
+int BufferBuilder::add_values(const Eigen::MatrixXd& rows, int type, const AttributeFormat& format, int target,
+                              bool min_max) {
+  if (format.component == ComponentType::Float) return add_floats(rows, type, target, min_max);
+  const int ct = gltf_component_type(format.component), cs = component_size(ct);
+  const std::size_t n = std::size_t(rows.rows()), nc = std::size_t(rows.cols());
+  std::vector<unsigned char> packed(n * nc * std::size_t(cs));
+  Eigen::MatrixXd stored(rows.rows(), rows.cols());
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t c = 0; c < nc; ++c) {
+      const double x = rows(Eigen::Index(i), Eigen::Index(c));
+      unsigned char* p = packed.data() + (i * nc + c) * std::size_t(cs);
+      double& v = stored(Eigen::Index(i), Eigen::Index(c));
+      switch (format.component) {
+        case ComponentType::Int8: v = store<std::int8_t>(x, format.normalized, p); break;
+        case ComponentType::UInt8: v = store<std::uint8_t>(x, format.normalized, p); break;
+        case ComponentType::Int16: v = store<std::int16_t>(x, format.normalized, p); break;
+        case ComponentType::UInt16: v = store<std::uint16_t>(x, format.normalized, p); break;
+        default: v = store<std::uint32_t>(x, format.normalized, p); break;
+      }
+    }
+  const int idx = add_accessor(packed, n, ct, type, format.normalized, target);
+  if (min_max && n) {
+    tinygltf::Accessor& a = model_.accessors[std::size_t(idx)];
+    a.minValues.resize(nc);
+    a.maxValues.resize(nc);
+    for (std::size_t c = 0; c < nc; ++c) {
+      a.minValues[c] = stored.col(Eigen::Index(c)).minCoeff();  // min/max of integer accessors: the stored values
+      a.maxValues[c] = stored.col(Eigen::Index(c)).maxCoeff();
+    }
+  }
+  return idx;
+}
+
+int BufferBuilder::add_indices(const std::vector<std::uint32_t>& indices) {
+  std::uint32_t top = 0;
+  for (std::uint32_t i : indices) top = std::max(top, i);
+  const bool wide = top >= 0xFFFFu;  // the type's largest value is the primitive restart value
+  const int ct = wide ? TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT : TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT;
+  std::vector<unsigned char> bytes(indices.size() * (wide ? 4 : 2));
+  for (std::size_t i = 0; i < indices.size(); ++i) {
+    if (wide) {
+      std::memcpy(bytes.data() + 4 * i, &indices[i], 4);
+    } else {
+      const std::uint16_t v = std::uint16_t(indices[i]);
+      std::memcpy(bytes.data() + 2 * i, &v, 2);
+    }
+  }
+  return add_accessor(bytes, indices.size(), ct, TINYGLTF_TYPE_SCALAR, false, TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
 }
 
 DeltaResult BufferBuilder::add_delta(const Eigen::MatrixX3d& delta, const DeltaFormat& format) {

@@ -6,9 +6,14 @@
 
 #include <Eigen/Core>
 
-#include "read/tinygltf.h"
+#include "dtx/asset.h"
+#include "gltf/tinygltf.h"
 
 namespace dtx {
+
+int component_size(int component_type);  //!< bytes per glTF component (0 if unknown)
+int component_count(int type);           //!< components per glTF element (0 if unknown)
+int gltf_component_type(ComponentType c);  //!< TINYGLTF_COMPONENT_TYPE_* of c
 
 //! How a delta (or any VEC3 vertex attribute) is stored.
 struct DeltaFormat {
@@ -37,6 +42,15 @@ class BufferBuilder {
 
   //! Float accessor from rows (count by components), min/max optional and exact.
   int add_floats(const Eigen::MatrixXd& rows, int type, int target, bool min_max);
+
+  //! Accessor of decoded values (count by components) stored as `format` says:
+  //! floats as floats, integers rounded (normalized ones scaled from [0,1] /
+  //! [-1,1]) and clamped to their type; min/max of the stored values optional.
+  int add_values(const Eigen::MatrixXd& rows, int type, const AttributeFormat& format, int target, bool min_max);
+
+  //! Index accessor (UNSIGNED_SHORT when every index fits below the restart
+  //! value, else UNSIGNED_INT).
+  int add_indices(const std::vector<std::uint32_t>& indices);
 
   //! VEC3 delta accessor (values already divided by any quantization scale,
   //! so normalized formats take them in [-1, 1]); sparse when allowed and smaller.

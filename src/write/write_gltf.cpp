@@ -16,8 +16,8 @@
 #include "dtx/atomic_file.h"
 #include "dtx/error.h"
 #include "dtx/version.h"
-#include "read/gltf_document.h"
-#include "write/accessor_io.h"
+#include "gltf/gltf_document.h"
+#include "write/image_bytes.h"
 #include "write/basis.h"
 #include "write/buffer_builder.h"
 #include "write/morph_normals.h"
@@ -28,45 +28,6 @@ namespace {
 
 namespace fs = std::filesystem;
 using Eigen::Index;
-
-Eigen::Matrix4d node_local(const tinygltf::Node& n) {
-  Eigen::Matrix4d M = Eigen::Matrix4d::Identity();
-  if (n.matrix.size() == 16) {
-    for (int c = 0; c < 4; ++c)
-      for (int r = 0; r < 4; ++r) M(r, c) = n.matrix[c * 4 + r];
-    return M;
-  }
-  Eigen::Affine3d a = Eigen::Affine3d::Identity();
-  if (n.translation.size() == 3) a.translate(Eigen::Vector3d(n.translation[0], n.translation[1], n.translation[2]));
-  if (n.rotation.size() == 4)
-    a.rotate(Eigen::Quaterniond(n.rotation[3], n.rotation[0], n.rotation[1], n.rotation[2]).normalized());
-  if (n.scale.size() == 3) a.scale(Eigen::Vector3d(n.scale[0], n.scale[1], n.scale[2]));
-  return a.matrix();
-}
-
-std::vector<int> parents_of(const tinygltf::Model& m) {
-  std::vector<int> parent(m.nodes.size(), -1);
-  for (std::size_t i = 0; i < m.nodes.size(); ++i)
-    for (int c : m.nodes[i].children)
-      if (c >= 0 && c < int(m.nodes.size())) parent[c] = int(i);
-  return parent;
-}
-
-std::vector<Eigen::Matrix4d> world_transforms(const tinygltf::Model& m) {
-  const std::vector<int> parent = parents_of(m);
-  std::vector<Eigen::Matrix4d> world(m.nodes.size());
-  std::vector<int> state(m.nodes.size(), 0);
-  std::function<const Eigen::Matrix4d&(int)> get = [&](int i) -> const Eigen::Matrix4d& {
-    if (state[i] == 2) return world[i];
-    if (state[i] == 1) throw InputError("node hierarchy has a cycle through node " + std::to_string(i));
-    state[i] = 1;
-    world[i] = parent[i] >= 0 ? Eigen::Matrix4d(get(parent[i]) * node_local(m.nodes[i])) : node_local(m.nodes[i]);
-    state[i] = 2;
-    return world[i];
-  };
-  for (std::size_t i = 0; i < m.nodes.size(); ++i) get(int(i));
-  return world;
-}
 
 void set_trs(tinygltf::Node& n, const Eigen::Matrix4d& M) {
   Eigen::Matrix3d L = M.topLeftCorner<3, 3>();
@@ -83,76 +44,112 @@ void set_trs(tinygltf::Node& n, const Eigen::Matrix4d& M) {
   n.scale = {s(0), s(1), s(2)};
 }
 
-// A glTF model from a static mesh asset: one primitive per Asset primitive,
-// POSITION, NORMAL (as read, or area-weighted), indices, a default material.
-tinygltf::Model model_from_static(const Asset& a) {
-  tinygltf::Model m;
-  m.asset.version = "2.0";
-  m.buffers.resize(1);
-  BufferBuilder bb(m);
-  tinygltf::Material mat;
-  mat.name = "default";
-  mat.pbrMetallicRoughness.baseColorFactor = {0.8, 0.8, 0.8, 1.0};
-  mat.pbrMetallicRoughness.metallicFactor = 0.0;
-  mat.pbrMetallicRoughness.roughnessFactor = 0.8;
-  m.materials.push_back(mat);
-  for (const Mesh& mesh : a.meshes) {
-    tinygltf::Mesh gm;
-    gm.name = mesh.name;
-    for (const Primitive& p : mesh.primitives) {
-      tinygltf::Primitive gp;
-      gp.mode = TINYGLTF_MODE_TRIANGLES;
-      gp.material = 0;
-      gp.attributes["POSITION"] = bb.add_floats(p.position, TINYGLTF_TYPE_VEC3, TINYGLTF_TARGET_ARRAY_BUFFER, true);
-      Eigen::MatrixX3d N = p.normal.rows() == p.position.rows() ? Eigen::MatrixX3d(p.normal)
-                                                                 : vertex_normals(TriMesh{p.position, p.triangles});
-      for (Index i = 0; i < N.rows(); ++i) {
-        double l = N.row(i).norm();
-        if (l > 0 && std::isfinite(l)) N.row(i) /= l;
-        else N.row(i) = Eigen::RowVector3d(0, 1, 0);
-      }
-      gp.attributes["NORMAL"] = bb.add_floats(N, TINYGLTF_TYPE_VEC3, TINYGLTF_TARGET_ARRAY_BUFFER, false);
-      std::vector<unsigned char> idx(std::size_t(p.triangles.size()) * 4);
-      for (Index f = 0; f < p.triangles.rows(); ++f)
-        for (int c = 0; c < 3; ++c) {
-          uint32_t v = uint32_t(p.triangles(f, c));
-          std::memcpy(idx.data() + (f * 3 + c) * 4, &v, 4);
-        }
-      gp.indices = bb.add_accessor(idx, std::size_t(p.triangles.size()), TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT,
-                                   TINYGLTF_TYPE_SCALAR, false, TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
-      gm.primitives.push_back(gp);
-    }
-    m.meshes.push_back(gm);
+// A node's stored transform, as the Asset holds it (matrix, or TRS with
+// defaults left out).
+void put_transform(tinygltf::Node& gn, const Node& n) {
+  gn.matrix.clear();
+  gn.translation.clear();
+  gn.rotation.clear();
+  gn.scale.clear();
+  if (n.matrix) {
+    gn.matrix.resize(16);
+    for (int c = 0; c < 4; ++c)
+      for (int r = 0; r < 4; ++r) gn.matrix[std::size_t(c * 4 + r)] = (*n.matrix)(r, c);
+    return;
   }
-  for (const Node& n : a.nodes) {
-    tinygltf::Node gn;
+  if (!n.translation.isZero()) gn.translation = {n.translation.x(), n.translation.y(), n.translation.z()};
+  if (!n.rotation.coeffs().isApprox(Eigen::Quaterniond::Identity().coeffs()))
+    gn.rotation = {n.rotation.x(), n.rotation.y(), n.rotation.z(), n.rotation.w()};
+  if (!n.scale.isOnes()) gn.scale = {n.scale.x(), n.scale.y(), n.scale.z()};
+}
+
+// The output document before any data is added: the target's document when
+// it has one (materials, textures, images, samplers, cameras, extensions and
+// extras carried through), else a scene graph built from the Asset with a
+// default material. Either way without accessors, buffers or animations, and
+// with every node transform, hierarchy and skin taken from the Asset: the
+// writer reads nothing geometric from the document.
+tinygltf::Model carried_document(const Asset& a) {
+  tinygltf::Model m;
+  if (a.document) {
+    m = a.document->model;
+    m.accessors.clear();
+    m.bufferViews.clear();
+    m.animations.clear();
+  } else {
+    m.asset.version = "2.0";
+    tinygltf::Material mat;
+    mat.name = "default";
+    mat.pbrMetallicRoughness.baseColorFactor = {0.8, 0.8, 0.8, 1.0};
+    mat.pbrMetallicRoughness.metallicFactor = 0.0;
+    mat.pbrMetallicRoughness.roughnessFactor = 0.8;
+    m.materials.push_back(mat);
+    for (const Mesh& mesh : a.meshes) {
+      tinygltf::Mesh gm;
+      gm.name = mesh.name;
+      gm.weights = mesh.weights;
+      gm.primitives.resize(mesh.primitives.size());
+      for (std::size_t p = 0; p < mesh.primitives.size(); ++p) {
+        gm.primitives[p].mode = mesh.primitives[p].mode;
+        gm.primitives[p].material = 0;
+      }
+      m.meshes.push_back(gm);
+    }
+    m.nodes.resize(a.nodes.size());
+    m.skins.resize(a.skins.size());
+    for (std::size_t i = 0; i < a.skins.size(); ++i) m.skins[i].name = a.skins[i].name;
+    tinygltf::Scene scene;
+    scene.nodes = a.roots;
+    m.scenes.push_back(scene);
+    m.defaultScene = 0;
+  }
+  m.buffers.assign(1, tinygltf::Buffer());
+  if (m.nodes.size() != a.nodes.size() || m.meshes.size() != a.meshes.size() || m.skins.size() != a.skins.size())
+    throw UsageError((a.path.empty() ? std::string("write_gltf") : a.path) +
+                     ": write_gltf: the asset's nodes, meshes or skins do not match its document");
+  for (std::size_t i = 0; i < a.nodes.size(); ++i) {
+    const Node& n = a.nodes[i];
+    tinygltf::Node& gn = m.nodes[i];
     gn.name = n.name;
     gn.mesh = n.mesh;
+    gn.skin = n.skin;
     gn.children = n.children;
-    if (n.matrix) {
-      gn.matrix.resize(16);
-      for (int c = 0; c < 4; ++c)
-        for (int r = 0; r < 4; ++r) gn.matrix[c * 4 + r] = (*n.matrix)(r, c);
-    } else {
-      if (!n.translation.isZero()) gn.translation = {n.translation.x(), n.translation.y(), n.translation.z()};
-      if (!n.rotation.coeffs().isApprox(Eigen::Quaterniond::Identity().coeffs()))
-        gn.rotation = {n.rotation.x(), n.rotation.y(), n.rotation.z(), n.rotation.w()};
-      if (!n.scale.isOnes()) gn.scale = {n.scale.x(), n.scale.y(), n.scale.z()};
-    }
-    m.nodes.push_back(gn);
+    gn.weights = n.weights;
+    put_transform(gn, n);
   }
-  tinygltf::Scene scene;
-  scene.nodes = a.roots;
-  if (scene.nodes.empty())
-    for (std::size_t i = 0; i < a.nodes.size(); ++i)
-      if (a.nodes[i].parent < 0) scene.nodes.push_back(int(i));
-  m.scenes.push_back(scene);
-  m.defaultScene = 0;
-  m.buffers[0].data = std::move(bb.data());
+  for (std::size_t s = 0; s < a.skins.size(); ++s) {
+    m.skins[s].joints = a.skins[s].joints;
+    m.skins[s].skeleton = a.skins[s].skeleton;
+    m.skins[s].inverseBindMatrices = -1;  // written from the Asset
+  }
+  for (std::size_t i = 0; i < a.meshes.size(); ++i)
+    if (m.meshes[i].primitives.size() != a.meshes[i].primitives.size())
+      throw UsageError((a.path.empty() ? std::string("write_gltf") : a.path) + ": write_gltf: mesh " +
+                       std::to_string(i) + " primitives do not match its document");
   return m;
 }
 
-bool starts_with(const std::string& s, const char* p) { return s.rfind(p, 0) == 0; }
+// Static formats carry no normals: area-weighted ones (unit, +Y where
+// undefined), so the output shades as the input does in viewers.
+Asset with_normals(const Asset& a) {
+  Asset out = a;
+  for (Mesh& mesh : out.meshes)
+    for (Primitive& p : mesh.primitives) {
+      if (p.normal.rows() == p.position.rows()) continue;
+      Eigen::MatrixX3d N = vertex_normals(TriMesh{p.position, p.triangles});
+      for (Index i = 0; i < N.rows(); ++i) {
+        const double l = N.row(i).norm();
+        if (l > 0 && std::isfinite(l)) N.row(i) /= l;
+        else N.row(i) = Eigen::RowVector3d(0, 1, 0);
+      }
+      p.normal = N;
+      if (std::find(p.attributes.begin(), p.attributes.end(), "NORMAL") == p.attributes.end()) {
+        p.attributes.push_back("NORMAL");
+        std::sort(p.attributes.begin(), p.attributes.end());
+      }
+    }
+  return out;
+}
 
 // Normalized int8 holds deltas in [-1, 1], but a direction turning by more
 // than 60 degrees has larger components. Renderers normalize morphed normals
@@ -216,36 +213,26 @@ std::string lower(std::string s) {
   return s;
 }
 
-Built build(const Asset& target, const SceneMesh& sm, const OutputContent& content, const WriteOptions& opt,
+Built build(const Asset& input, const SceneMesh& sm, const OutputContent& content, const WriteOptions& opt,
             Diagnostics& diag, bool warn) {
-  const std::string file = target.path.empty() ? std::string("write_gltf") : target.path;
-  tinygltf::Model static_model;
-  const tinygltf::Model* in_ptr = nullptr;
-  std::string base_dir;
-  if (target.document) {
-    in_ptr = &target.document->model;
-    base_dir = target.document->base_dir;
-  } else {
-    static_model = model_from_static(target);
-    in_ptr = &static_model;
-  }
-  const tinygltf::Model& in = *in_ptr;
+  const std::string file = input.path.empty() ? std::string("write_gltf") : input.path;
+  Asset normals_added;
+  if (!input.document) normals_added = with_normals(input);
+  const Asset& target = input.document ? input : normals_added;
   const bool frames_mode = opt.mode == WriteOptions::Mode::Frames;
 
   // -- check the inputs
   const Index V = sm.mesh.V.rows();
   if (sm.instances.empty()) throw UsageError(file + ": write_gltf: the target mesh selects no primitive");
   for (const Instance& inst : sm.instances) {
-    if (inst.node < 0 || inst.node >= int(in.nodes.size()) || in.nodes[inst.node].mesh != inst.mesh ||
-        inst.mesh < 0 || inst.mesh >= int(in.meshes.size()) || inst.primitive < 0 ||
-        inst.primitive >= int(in.meshes[inst.mesh].primitives.size()))
+    if (inst.node < 0 || inst.node >= int(target.nodes.size()) || target.nodes[inst.node].mesh != inst.mesh ||
+        inst.mesh < 0 || inst.mesh >= int(target.meshes.size()) || inst.primitive < 0 ||
+        inst.primitive >= int(target.meshes[inst.mesh].primitives.size()))
       throw UsageError(file + ": write_gltf: instance (node " + std::to_string(inst.node) + ", mesh " +
                        std::to_string(inst.mesh) + ", primitive " + std::to_string(inst.primitive) +
-                       ") does not match the document");
-    const auto& prim = in.meshes[inst.mesh].primitives[inst.primitive];
-    auto it = prim.attributes.find("POSITION");
-    if (it == prim.attributes.end() || int(in.accessors.at(it->second).count) != inst.vertex_count ||
-        inst.first_vertex + inst.vertex_count > V)
+                       ") does not match the asset");
+    const Primitive& prim = target.meshes[inst.mesh].primitives[inst.primitive];
+    if (inst.vertex_count != prim.position.rows() || inst.first_vertex + inst.vertex_count > V)
       throw UsageError(file + ": write_gltf: mesh " + std::to_string(inst.mesh) + " primitive " +
                        std::to_string(inst.primitive) + " vertex count does not match the scene mesh");
   }
@@ -314,7 +301,7 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
   const double zero_tol = opt.zero_tolerance * diag_len;
 
   // -- placement of every instance and its stored base attributes
-  const std::vector<Eigen::Matrix4d> world = world_transforms(in);
+  const std::vector<Eigen::Affine3d> world = world_transforms(target, rest_state(target));
   std::vector<Placed> placed(sm.instances.size());
   bool any_normals = false, any_tangents = false;
   Eigen::MatrixX3d rest_normals = Eigen::MatrixX3d::Zero(V, 3);
@@ -323,25 +310,25 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
     Placed& p = placed[i];
     p.instance = int(i);
     if (!inst.skinned) {
-      p.A = world[inst.node].topLeftCorner<3, 3>();
-      p.t = world[inst.node].topRightCorner<3, 1>();
+      p.A = world[inst.node].linear();
+      p.t = world[inst.node].translation();
       if (!(std::abs(p.A.determinant()) > 1e-300))
         throw UnsupportedError(file + ": node " + std::to_string(inst.node) +
                                " has a singular world transform; its mesh cannot carry morph targets");
       p.Ainv = p.A.inverse();
     }
-    const auto& prim = in.meshes[inst.mesh].primitives[inst.primitive];
-    p.position = accessor_values(in, prim.attributes.at("POSITION"), file);
-    if (auto it = prim.attributes.find("NORMAL"); it != prim.attributes.end()) {
-      p.normal = accessor_values(in, it->second, file);
+    const Primitive& prim = target.meshes[inst.mesh].primitives[inst.primitive];
+    p.position = prim.position;
+    if (prim.normal.rows()) {
+      p.normal = prim.normal;
       any_normals = true;
       const Eigen::Matrix3d Nm = p.Ainv.transpose();
       for (int v = 0; v < inst.vertex_count; ++v) {
         Eigen::Vector3d n = Nm * p.normal.row(v).transpose().head<3>();
         if (n.norm() > 0) rest_normals.row(inst.first_vertex + v) = n.normalized();
       }
-      if (auto tt = prim.attributes.find("TANGENT"); tt != prim.attributes.end()) {
-        p.tangent = accessor_values(in, tt->second, file);
+      if (prim.tangent.rows()) {
+        p.tangent = prim.tangent;
         any_tangents = true;
       }
     }
@@ -471,14 +458,10 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
   // -- the output document: the target's, with new buffers
   Built built;
   tinygltf::Model& out = built.model;
-  out = in;
-  out.accessors.clear();
-  out.bufferViews.clear();
-  out.buffers.assign(1, tinygltf::Buffer());
-  out.animations.clear();
+  out = carried_document(target);
   BufferBuilder bb(out);
   for (const char* ext : {"EXT_mesh_gpu_instancing", "EXT_meshopt_compression"})
-    if (std::find(in.extensionsUsed.begin(), in.extensionsUsed.end(), ext) != in.extensionsUsed.end())
+    if (std::find(target.extensions_used.begin(), target.extensions_used.end(), ext) != target.extensions_used.end())
       throw UnsupportedError(file + ": uses " + ext + ", which the writer does not carry through");
   bool was_draco = false;
   for (auto* list : {&out.extensionsUsed, &out.extensionsRequired}) {
@@ -492,34 +475,20 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
   if (was_draco && warn)
     diag.warn(file + ": Draco-compressed meshes are written uncompressed (morph targets cannot be Draco-compressed)");
 
-  std::map<std::pair<int, int>, int> imported;
-  auto import = [&](int src, int tgt) {
-    auto key = std::make_pair(src, tgt);
-    if (auto it = imported.find(key); it != imported.end()) return it->second;
-    const tinygltf::Accessor& a = in.accessors.at(src);
-    int idx = bb.add_accessor(accessor_bytes(in, src, file), a.count, a.componentType, a.type, a.normalized, tgt);
-    tinygltf::Accessor& b = out.accessors[idx];
-    b.name = a.name;
-    b.minValues = a.minValues;
-    b.maxValues = a.maxValues;
-    b.extras = a.extras;
-    imported[key] = idx;
-    return idx;
-  };
-
   // -- nodes: one mesh per retargeted node, skinned meshes at a root with identity
   if (out.scenes.empty()) {
     tinygltf::Scene s;
-    const std::vector<int> parent = parents_of(in);
-    for (std::size_t i = 0; i < in.nodes.size(); ++i)
-      if (parent[i] < 0) s.nodes.push_back(int(i));
+    for (std::size_t i = 0; i < target.nodes.size(); ++i)
+      if (target.nodes[i].parent < 0) s.nodes.push_back(int(i));
     out.scenes.push_back(s);
   }
   if (out.defaultScene < 0 || out.defaultScene >= int(out.scenes.size())) out.defaultScene = 0;
   tinygltf::Scene& scene = out.scenes[out.defaultScene];
-  std::vector<int> users(in.meshes.size(), 0);
-  for (const auto& n : in.nodes)
-    if (n.mesh >= 0 && n.mesh < int(in.meshes.size())) ++users[n.mesh];
+  std::vector<int> users(target.meshes.size(), 0);
+  for (const Node& n : target.nodes)
+    if (n.mesh >= 0 && n.mesh < int(target.meshes.size())) ++users[n.mesh];
+  std::vector<int> mesh_source(out.meshes.size());  // output mesh -> Asset mesh
+  for (std::size_t m = 0; m < mesh_source.size(); ++m) mesh_source[m] = int(m);
   std::map<int, std::vector<int>> by_node;  // node -> instances, in order of appearance
   std::vector<int> node_order;
   for (std::size_t i = 0; i < sm.instances.size(); ++i) {
@@ -527,7 +496,7 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
     by_node[sm.instances[i].node].push_back(int(i));
   }
   std::map<int, int> retargeted_users;
-  for (int n : node_order) ++retargeted_users[in.nodes[n].mesh];
+  for (int n : node_order) ++retargeted_users[target.nodes[n].mesh];
 
   struct OutMesh {
     int node = -1;       // placement node
@@ -546,11 +515,13 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
     scene.nodes.erase(std::remove(scene.nodes.begin(), scene.nodes.end(), n), scene.nodes.end());
   };
   for (int n : node_order) {
-    const int m = in.nodes[n].mesh;
+    const int m = target.nodes[n].mesh;
     int om = m;
     const bool all_retargeted = retargeted_users[m] == users[m];
     if (users[m] > 1 && !(all_retargeted && !mesh_kept_original.count(m))) {
-      out.meshes.push_back(in.meshes[m]);
+      tinygltf::Mesh copy = out.meshes[m];
+      out.meshes.push_back(std::move(copy));
+      mesh_source.push_back(m);
       om = int(out.meshes.size()) - 1;
     }
     mesh_kept_original.insert(m);
@@ -569,8 +540,8 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
         node.scale.clear();
       } else {
         tinygltf::Node node;
-        node.name = in.nodes[n].name;
-        node.skin = in.nodes[n].skin;
+        node.name = target.nodes[n].name;
+        node.skin = target.nodes[n].skin;
         out.nodes.push_back(node);
         pn = int(out.nodes.size()) - 1;
         out.nodes[n].mesh = -1;
@@ -603,41 +574,28 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
   // -- skins: bind pose for kept rigs; quantization scale folded into the
   //    inverse bind matrices (skinned node transforms are ignored)
   std::map<int, double> skin_scale;  // output skin index -> scale
+  std::vector<int> skin_source(out.skins.size());  // output skin -> Asset skin
+  for (std::size_t k = 0; k < skin_source.size(); ++k) skin_source[k] = int(k);
   std::set<int> rig_skins;
   if (opt.keep_target_rig)
     for (auto& [om, info] : out_meshes)
       if (info.skinned && out.nodes[info.node].skin >= 0) rig_skins.insert(out.nodes[info.node].skin);
   if (!rig_skins.empty()) {
-    // joints' world transforms := inverse bind matrices, parents first
-    std::map<int, Eigen::Matrix4d> bind_world;
+    // joints' world transforms := inverse bind matrices (the first skin that
+    // names a joint decides), their descendants following
+    std::map<int, Eigen::Affine3d> bind_world;
     for (int s : rig_skins) {
-      const tinygltf::Skin& skin = in.skins.at(s);
-      Eigen::MatrixXd ibm;
-      if (skin.inverseBindMatrices >= 0) ibm = accessor_values(in, skin.inverseBindMatrices, file);
-      for (std::size_t j = 0; j < skin.joints.size(); ++j) {
-        Eigen::Matrix4d M = Eigen::Matrix4d::Identity();
-        if (ibm.rows() > Index(j))
-          for (int c = 0; c < 4; ++c)
-            for (int r = 0; r < 4; ++r) M(r, c) = ibm(Index(j), c * 4 + r);
-        if (!bind_world.count(skin.joints[j])) bind_world[skin.joints[j]] = M.inverse();
-      }
+      const Skin& skin = target.skins.at(std::size_t(s));
+      for (std::size_t j = 0; j < skin.joints.size(); ++j)
+        if (!bind_world.count(skin.joints[j]))
+          bind_world[skin.joints[j]] = Eigen::Affine3d(skin.inverse_bind_matrices[j].inverse());
     }
-    const std::vector<int> parent = parents_of(out);
-    std::vector<Eigen::Matrix4d> new_world(out.nodes.size());
-    std::vector<int> state(out.nodes.size(), 0);
-    std::function<const Eigen::Matrix4d&(int)> get = [&](int i) -> const Eigen::Matrix4d& {
-      if (state[i]) return new_world[i];
-      state[i] = 1;
-      const Eigen::Matrix4d P = parent[i] >= 0 ? get(parent[i]) : Eigen::Matrix4d::Identity();
-      if (auto it = bind_world.find(i); it != bind_world.end()) {
-        new_world[i] = it->second;
-        set_trs(out.nodes[i], P.inverse() * it->second);
-      } else {
-        new_world[i] = P * node_local(out.nodes[i]);
-      }
-      return new_world[i];
-    };
-    for (std::size_t i = 0; i < out.nodes.size(); ++i) get(int(i));
+    const std::vector<Eigen::Affine3d> new_world = world_transforms(target, rest_state(target), bind_world);
+    for (const auto& [j, W] : bind_world) {
+      const int parent = target.nodes[std::size_t(j)].parent;
+      const Eigen::Matrix4d P = parent >= 0 ? new_world[std::size_t(parent)].matrix() : Eigen::Matrix4d::Identity();
+      set_trs(out.nodes[std::size_t(j)], P.inverse() * W.matrix());
+    }
   }
   if (quantize) {
     for (auto& [om, info] : out_meshes) {
@@ -649,7 +607,9 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
         for (std::size_t i = 0; i < out.nodes.size(); ++i)
           if (int(i) != info.node && out.nodes[i].skin == sk) shared = true;
         if (shared || skin_scale.count(sk)) {
-          out.skins.push_back(out.skins[sk]);
+          tinygltf::Skin copy = out.skins[std::size_t(sk)];
+          out.skins.push_back(std::move(copy));
+          skin_source.push_back(skin_source[std::size_t(sk)]);
           sk = int(out.skins.size()) - 1;
           node.skin = sk;
         }
@@ -682,7 +642,7 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
 
   // -- skins: drop the ones no node uses any more
   {
-    std::vector<int> remap(out.skins.size(), -1);
+    std::vector<int> remap(out.skins.size(), -1), kept_source;
     std::vector<tinygltf::Skin> kept;
     for (std::size_t s = 0; s < out.skins.size(); ++s) {
       bool used = false;
@@ -690,6 +650,7 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
       if (!used) continue;
       remap[s] = int(kept.size());
       kept.push_back(out.skins[s]);
+      kept_source.push_back(skin_source[s]);
     }
     for (auto& n : out.nodes)
       if (n.skin >= 0) n.skin = remap[n.skin];
@@ -698,72 +659,59 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
       if (remap[s] >= 0) scale2[remap[s]] = v;
     skin_scale = scale2;
     out.skins = kept;
+    // inverse bind matrices from the Asset, times the quantization scale
     for (std::size_t s = 0; s < out.skins.size(); ++s) {
-      tinygltf::Skin& skin = out.skins[s];
-      if (skin.inverseBindMatrices < 0) {
-        if (skin_scale.count(int(s))) {
-          Eigen::MatrixXd ibm(skin.joints.size(), 16);
-          for (std::size_t j = 0; j < skin.joints.size(); ++j) {
-            Eigen::Matrix4d M = Eigen::Matrix4d::Identity() * skin_scale[int(s)];
-            M(3, 3) = 1;
-            for (int c = 0; c < 4; ++c)
-              for (int r = 0; r < 4; ++r) ibm(Index(j), c * 4 + r) = M(r, c);
-          }
-          skin.inverseBindMatrices = bb.add_floats(ibm, TINYGLTF_TYPE_MAT4, 0, false);
-        }
-        continue;
+      const Skin& skin = target.skins[std::size_t(kept_source[s])];
+      const auto it = skin_scale.find(int(s));
+      const double scale = it == skin_scale.end() ? 1.0 : it->second;
+      Eigen::MatrixXd ibm(Index(skin.joints.size()), 16);
+      for (std::size_t j = 0; j < skin.joints.size(); ++j) {
+        Eigen::Matrix4d M = skin.inverse_bind_matrices[j];
+        M.leftCols<3>() *= scale;
+        ibm.row(Index(j)) = Eigen::Map<const Eigen::RowVectorXd>(M.data(), 16);  // column-major, as glTF
       }
-      if (auto it = skin_scale.find(int(s)); it != skin_scale.end()) {
-        Eigen::MatrixXd ibm = accessor_values(in, skin.inverseBindMatrices, file);
-        for (Index j = 0; j < ibm.rows(); ++j)
-          for (int c = 0; c < 3; ++c)
-            for (int r = 0; r < 4; ++r) ibm(j, c * 4 + r) *= it->second;
-        skin.inverseBindMatrices = bb.add_floats(ibm, TINYGLTF_TYPE_MAT4, 0, false);
-      } else {
-        skin.inverseBindMatrices = import(skin.inverseBindMatrices, 0);
-      }
+      out.skins[s].inverseBindMatrices = bb.add_floats(ibm, TINYGLTF_TYPE_MAT4, 0, false);
     }
   }
 
-  // -- meshes
+  // -- meshes: every primitive written from the Asset's decoded data
   const std::vector<double> default_weights =
       content.default_weights.empty() ? std::vector<double>(std::size_t(T), 0.0) : content.default_weights;
   for (std::size_t mi = 0; mi < out.meshes.size(); ++mi) {
     tinygltf::Mesh& mesh = out.meshes[mi];
+    const Mesh& source = target.meshes[std::size_t(mesh_source[mi])];
     auto rit = out_meshes.find(int(mi));
-    if (rit == out_meshes.end()) {
-      for (auto& p : mesh.primitives) {
-        for (auto& [name, acc] : p.attributes) acc = import(acc, TINYGLTF_TARGET_ARRAY_BUFFER);
-        if (p.indices >= 0) p.indices = import(p.indices, TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
-        for (auto& t : p.targets)
-          for (auto& [name, acc] : t) acc = import(acc, TINYGLTF_TARGET_ARRAY_BUFFER);
-      }
-      continue;
-    }
-    const OutMesh& info = rit->second;
-    const bool drop_rig = info.skinned && !opt.keep_target_rig;
-    const double s = info.scale;
+    const OutMesh* info = rit == out_meshes.end() ? nullptr : &rit->second;
+    const bool drop_rig = info && info->skinned && !opt.keep_target_rig;
+    const double s = info ? info->scale : 1.0;
     for (std::size_t pi = 0; pi < mesh.primitives.size(); ++pi) {
       tinygltf::Primitive& p = mesh.primitives[pi];
-      int inst_index = -1;
-      for (int i : info.instances)
-        if (sm.instances[i].primitive == int(pi)) inst_index = i;
-      std::map<std::string, int> attrs;
-      // skin weights renormalized over all WEIGHTS_n sets; unused joints zeroed
-      Eigen::MatrixXd weights;
-      int weight_sets = 0;
-      if (!drop_rig && info.skinned) {
-        while (p.attributes.count("WEIGHTS_" + std::to_string(weight_sets))) ++weight_sets;
-        for (int k = 0; k < weight_sets; ++k) {
-          Eigen::MatrixXd w = accessor_values(in, p.attributes.at("WEIGHTS_" + std::to_string(k)), file);
-          if (k == 0) weights.resize(w.rows(), 4 * weight_sets);
-          if (w.rows() == weights.rows() && w.cols() == 4) weights.middleCols(4 * k, 4) = w;
-        }
+      const Primitive& ap = source.primitives[pi];
+      auto format = [&](const std::string& name) {
+        auto it = ap.formats.find(name);
+        return it == ap.formats.end() ? AttributeFormat{} : it->second;
+      };
+      p.attributes.clear();
+      p.targets.clear();
+      p.extensions.erase("KHR_draco_mesh_compression");
+      // POSITION: retargeted meshes in float, divided by the quantization scale
+      p.attributes["POSITION"] =
+          info ? bb.add_floats(ap.position / s, TINYGLTF_TYPE_VEC3, TINYGLTF_TARGET_ARRAY_BUFFER, true)
+               : bb.add_values(ap.position, TINYGLTF_TYPE_VEC3, format("POSITION"), TINYGLTF_TARGET_ARRAY_BUFFER, true);
+      if (ap.normal.rows())
+        p.attributes["NORMAL"] =
+            bb.add_values(ap.normal, TINYGLTF_TYPE_VEC3, format("NORMAL"), TINYGLTF_TARGET_ARRAY_BUFFER, false);
+      if (ap.tangent.rows())
+        p.attributes["TANGENT"] =
+            bb.add_values(ap.tangent, TINYGLTF_TYPE_VEC4, format("TANGENT"), TINYGLTF_TARGET_ARRAY_BUFFER, false);
+      if (ap.joints.cols() && !drop_rig) {
+        // skin weights renormalized over all sets (single-precision sums as
+        // close to 1 as they get); joints of zero weights zeroed
+        Eigen::MatrixXd weights = ap.weights;
         for (Index v = 0; v < weights.rows(); ++v) {
-          double sum = weights.row(v).sum();
+          const double sum = weights.row(v).sum();
           if (sum > 0) weights.row(v) /= sum;
           else weights(v, 0) = 1.0;
-          // make the single-precision sum as close to 1 as it gets
           Eigen::VectorXf wf = weights.row(v).transpose().cast<float>();
           Index big;
           wf.maxCoeff(&big);
@@ -773,37 +721,64 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
           wf(big) = 1.0f - rest;
           weights.row(v) = wf.cast<double>().transpose();
         }
-      }
-      for (auto& [name, acc] : p.attributes) {
-        if (drop_rig && (starts_with(name, "JOINTS_") || starts_with(name, "WEIGHTS_"))) continue;
-        if (name == "POSITION") {
-          Eigen::MatrixXd P = accessor_values(in, acc, file) / s;
-          attrs[name] = bb.add_floats(P, TINYGLTF_TYPE_VEC3, TINYGLTF_TARGET_ARRAY_BUFFER, true);
-        } else if (weight_sets && starts_with(name, "WEIGHTS_")) {
-          const int k = std::stoi(name.substr(8));
-          attrs[name] = bb.add_floats(weights.middleCols(4 * k, 4), TINYGLTF_TYPE_VEC4, TINYGLTF_TARGET_ARRAY_BUFFER,
-                                      false);
-        } else if (weight_sets && starts_with(name, "JOINTS_")) {
-          const int k = std::stoi(name.substr(7));
-          const tinygltf::Accessor& a = in.accessors.at(acc);
-          std::vector<unsigned char> bytes = accessor_bytes(in, acc, file);
-          const int cs = component_size(a.componentType);
-          for (std::size_t v = 0; v < a.count && Index(v) < weights.rows(); ++v)
-            for (int c = 0; c < 4; ++c)
-              if (weights(Index(v), 4 * k + c) == 0.0) std::memset(bytes.data() + (v * 4 + c) * cs, 0, cs);
-          attrs[name] = bb.add_accessor(bytes, a.count, a.componentType, a.type, a.normalized,
-                                        TINYGLTF_TARGET_ARRAY_BUFFER);
-        } else {
-          attrs[name] = import(acc, TINYGLTF_TARGET_ARRAY_BUFFER);
+        Eigen::MatrixXd joints = ap.joints.cast<double>();
+        for (Index v = 0; v < joints.rows(); ++v)
+          for (Index c = 0; c < joints.cols(); ++c)
+            if (weights(v, c) == 0.0) joints(v, c) = 0;
+        for (Index k = 0; 4 * k < joints.cols(); ++k) {
+          const std::string set = std::to_string(k);
+          AttributeFormat jf = format("JOINTS_" + set);
+          if (jf.component == ComponentType::Float) jf.component = ComponentType::UInt16;  // no document
+          p.attributes["JOINTS_" + set] =
+              bb.add_values(joints.middleCols(4 * k, 4), TINYGLTF_TYPE_VEC4, jf, TINYGLTF_TARGET_ARRAY_BUFFER, false);
+          p.attributes["WEIGHTS_" + set] = bb.add_floats(weights.middleCols(4 * k, 4), TINYGLTF_TYPE_VEC4,
+                                                         TINYGLTF_TARGET_ARRAY_BUFFER, false);
         }
       }
-      const int vcount = int(in.accessors.at(p.attributes.at("POSITION")).count);
-      const bool has_normal = p.attributes.count("NORMAL") > 0, has_tangent = p.attributes.count("TANGENT") > 0;
-      p.attributes = attrs;
-      if (p.indices >= 0) p.indices = import(p.indices, TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
-      p.targets.clear();
+      for (const VertexAttribute& va : ap.other_attributes) {
+        const Index c = va.values.cols();
+        const int type = va.matrix ? (c == 4 ? TINYGLTF_TYPE_MAT2 : c == 9 ? TINYGLTF_TYPE_MAT3 : TINYGLTF_TYPE_MAT4)
+                         : c == 1  ? TINYGLTF_TYPE_SCALAR
+                         : c == 2  ? TINYGLTF_TYPE_VEC2
+                         : c == 3  ? TINYGLTF_TYPE_VEC3
+                                   : TINYGLTF_TYPE_VEC4;
+        p.attributes[va.name] = bb.add_values(va.values, type, va.format, TINYGLTF_TARGET_ARRAY_BUFFER, false);
+      }
+      // indices: triangles (strips and fans written as triangle lists); points
+      // and lines as stored
+      p.indices = -1;
+      if (ap.triangles.rows()) {
+        std::vector<std::uint32_t> idx(std::size_t(ap.triangles.size()));
+        for (Index f = 0; f < ap.triangles.rows(); ++f)
+          for (int k = 0; k < 3; ++k) idx[std::size_t(3 * f + k)] = std::uint32_t(ap.triangles(f, k));
+        p.indices = bb.add_indices(idx);
+        p.mode = TINYGLTF_MODE_TRIANGLES;
+      } else {
+        p.mode = ap.mode;
+        if (!ap.indices.empty()) p.indices = bb.add_indices(ap.indices);
+      }
+
+      if (!info) {
+        // not retargeted: its own morph targets, as decoded
+        for (const MorphTarget& t : ap.targets) {
+          std::map<std::string, int> target_attrs;
+          if (t.position.rows())
+            target_attrs["POSITION"] = bb.add_floats(t.position, TINYGLTF_TYPE_VEC3, TINYGLTF_TARGET_ARRAY_BUFFER, true);
+          if (t.normal.rows())
+            target_attrs["NORMAL"] = bb.add_floats(t.normal, TINYGLTF_TYPE_VEC3, TINYGLTF_TARGET_ARRAY_BUFFER, false);
+          if (t.tangent.rows())
+            target_attrs["TANGENT"] = bb.add_floats(t.tangent, TINYGLTF_TYPE_VEC3, TINYGLTF_TARGET_ARRAY_BUFFER, false);
+          p.targets.push_back(target_attrs);
+        }
+        continue;
+      }
+      int inst_index = -1;
+      for (int i : info->instances)
+        if (sm.instances[i].primitive == int(pi)) inst_index = i;
+      const int vcount = int(ap.position.rows());
+      const bool has_normal = ap.normal.rows() > 0, has_tangent = ap.tangent.rows() > 0;
       for (Index t = 0; t < T; ++t) {
-        std::map<std::string, int> target;
+        std::map<std::string, int> target_attrs;
         DeltaFormat pos_format;
         pos_format.component_type = quantize ? TINYGLTF_COMPONENT_TYPE_SHORT : TINYGLTF_COMPONENT_TYPE_FLOAT;
         pos_format.allow_sparse = opt.sparse;
@@ -827,7 +802,7 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
           DeltaResult r = bb.add_delta(d, f);
           stats.sparse_accessors += r.sparse;
           stats.zero_accessors += r.zero;
-          target[name] = r.accessor;
+          target_attrs[name] = r.accessor;
         };
         add("POSITION", pd, pos_format);
         for (auto [name, d] : {std::pair<const char*, Eigen::MatrixX3d*>{"NORMAL", &nd}, {"TANGENT", &td}}) {
@@ -842,10 +817,10 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
           }
           add(name, *d, f);
         }
-        p.targets.push_back(target);
+        p.targets.push_back(target_attrs);
       }
-      p.extensions.erase("KHR_draco_mesh_compression");
     }
+    if (!info) continue;
     mesh.weights = default_weights;
     tinygltf::Value::Object extras;
     if (mesh.extras.IsObject())
@@ -861,11 +836,12 @@ Built build(const Asset& target, const SceneMesh& sm, const OutputContent& conte
     std::string mime;
     std::vector<unsigned char> bytes;
     try {
-      bytes = image_bytes(in, int(i), base_dir, file, &mime);
+      bytes = image_bytes(target.document->model, int(i), target.document->base_dir, file, &mime);
     } catch (const InputError& e) {
       // an unreadable external image stays a reference, as in the input
-      if (in.images[i].uri.empty() || tinygltf::IsDataURI(in.images[i].uri)) throw;
-      if (warn) diag.warn(std::string(e.what()) + "; the output keeps its URI '" + in.images[i].uri + "'");
+      const std::string& uri = out.images[i].uri;
+      if (uri.empty() || tinygltf::IsDataURI(uri)) throw;
+      if (warn) diag.warn(std::string(e.what()) + "; the output keeps its URI '" + uri + "'");
       continue;
     }
     tinygltf::Image& img = out.images[i];

@@ -10,7 +10,7 @@
 #include "dtx/error.h"
 #include "dtx/read.h"
 #include "read/gltf_builder.h"
-#include "read/gltf_document.h"
+#include "gltf/gltf_document.h"
 
 namespace {
 
@@ -171,9 +171,10 @@ TEST_CASE("gltf: CesiumMan in all three forms", "[read][gltf][skin][draco]") {
     if (!draco) CHECK(count_warnings(diag, "210 of 3273 vertices") == 1);
     // POSITION accessor min/max from the file.
     CHECK(p.position.col(2).maxCoeff() == Approx(1.5065499544143677).epsilon(1e-6));
+    // The document is kept as parsed (Draco still compressed): only the Asset is decoded.
     const auto& model = a.document->model;
-    CHECK(model.extensionsUsed.empty());
-    CHECK(model.extensionsRequired.empty());
+    CHECK(model.extensionsUsed == a.extensions_used);
+    CHECK(model.extensionsRequired.empty() == !draco);
     CHECK(model.images.size() == 1);
     if (std::string(name).find(".gltf") != std::string::npos) {
       CHECK(model.images[0].uri == "CesiumMan.jpg");
@@ -228,19 +229,19 @@ TEST_CASE("gltf: Box_Draco", "[read][gltf][draco]") {
   CHECK((*a.nodes[0].matrix)(1, 2) == 1.0);
   CHECK(a.nodes[1].parent == 0);
   CHECK(diag.warnings().empty());
-  // The document was normalized: plain accessors, no extension left.
+  // The document is left as parsed: the primitive still compressed, nothing
+  // decoded written back into it (the Asset holds the decoded data).
   const auto& model = a.document->model;
-  CHECK(model.extensionsUsed.empty());
-  CHECK(model.extensionsRequired.empty());
+  CHECK(model.extensionsUsed == std::vector<std::string>{"KHR_draco_mesh_compression"});
   const auto& prim = model.meshes[0].primitives[0];
-  CHECK(prim.extensions.count("KHR_draco_mesh_compression") == 0);
-  for (const auto& [name, acc] : prim.attributes) CHECK(model.accessors[std::size_t(acc)].bufferView >= 0);
-  CHECK(model.accessors[std::size_t(prim.indices)].bufferView >= 0);
-  CHECK(model.accessors[std::size_t(prim.indices)].count == 36);
-  CHECK(model.accessors[std::size_t(prim.attributes.at("POSITION"))].minValues.size() == 3);
+  CHECK(prim.extensions.count("KHR_draco_mesh_compression") == 1);
+  for (const auto& [name, acc] : prim.attributes) CHECK(model.accessors[std::size_t(acc)].bufferView < 0);
+  CHECK(p.formats.at("POSITION").component == dtx::ComponentType::Float);
+  CHECK(p.formats.at("NORMAL").component == dtx::ComponentType::Float);
+  CHECK(p.other_attributes.empty());
 }
 
-TEST_CASE("gltf: the normalized document round-trips through tinygltf's writer", "[read][gltf][draco]") {
+TEST_CASE("gltf: the document, untouched by the reader, round-trips through tinygltf's writer", "[read][gltf][draco]") {
   for (const char* name : {"CesiumMan/CesiumMan_draco.glb", "BoxDraco/Box_Draco.glb"}) {
     INFO(name);
     dtx::Diagnostics diag;
@@ -252,7 +253,7 @@ TEST_CASE("gltf: the normalized document round-trips through tinygltf's writer",
     dtx::Asset b = dtx::read_asset(out, diag);
     const dtx::Primitive& p = a.meshes[0].primitives[0];
     const dtx::Primitive& q = b.meshes[0].primitives[0];
-    CHECK_FALSE(q.draco);
+    CHECK(q.draco);
     CHECK(q.position == p.position);
     CHECK(q.triangles == p.triangles);
     CHECK(q.normal == p.normal);

@@ -10,7 +10,7 @@
 #include "dtx/read.h"
 #include "read/expect_error.h"
 #include "read/gltf_builder.h"
-#include "read/gltf_document.h"
+#include "gltf/gltf_document.h"
 
 using dtx_test::GltfBuilder;
 using dtx_test::require_throws_with;
@@ -478,16 +478,18 @@ TEST_CASE("gltf: Draco primitive whose indices accessor has no buffer view", "[r
   const auto& p = a.meshes.at(0).primitives.at(0);
   CHECK(p.draco);
   CHECK(p.triangles.rows() == 4672);
-  const auto& model = a.document->model;
-  const auto& prim = model.meshes[0].primitives[0];
-  REQUIRE(prim.attributes.size() == 5);
-  for (const auto& [name, acc] : prim.attributes) {
-    INFO(name);
-    const auto& ac = model.accessors[std::size_t(acc)];
-    CHECK(ac.bufferView >= 0);
-    CHECK(ac.count == 3572);
-  }
-  CHECK(model.accessors[std::size_t(prim.attributes.at("JOINTS_0"))].componentType == kUShort);
+  // Every attribute decoded once into the Asset, with the format it was stored in.
+  REQUIRE(p.attributes.size() == 5);
+  CHECK(p.position.rows() == 3572);
+  CHECK(p.normal.rows() == 3572);
+  CHECK(p.joints.rows() == 3572);
+  CHECK(p.weights.rows() == 3572);
+  REQUIRE(p.other_attributes.size() == 1);
+  CHECK(p.other_attributes[0].name == "TEXCOORD_0");
+  CHECK(p.other_attributes[0].values.rows() == 3572);
+  CHECK(p.other_attributes[0].values.cols() == 2);
+  CHECK(p.formats.size() == 5);
+  CHECK(p.formats.at("JOINTS_0").component == dtx::ComponentType::UInt16);
   // Corrupt compressed bytes: a clear error, not a crash.
   auto bytes = dtx_test::read_bytes(std::string(DTX_SHARED_DATA) + "/gltf/BoxDraco/Box_Draco.glb");
   std::uint32_t json_len;

@@ -11,7 +11,7 @@
 #include "dtx/sample.h"
 #include "dtx/write.h"
 #include "js_tools.h"
-#include "read/tinygltf.h"
+#include "gltf/tinygltf.h"
 
 using namespace dtx;
 

@@ -1,12 +1,13 @@
 #pragma once
-// The one way dtx includes tinygltf. Debian's libdraco.so exports its own
+// The one way dtx includes tinygltf (read and write share this small library,
+// src/gltf). Debian's libdraco.so exports its own
 // copy of tinygltf:: symbols, and Debian's libtinygltf.so is built without
-// Draco; so dtx compiles tinygltf itself (read/tinygltf_impl.cpp, the only
+// Draco; so dtx compiles tinygltf itself (gltf/tinygltf_impl.cpp, the only
 // TINYGLTF_IMPLEMENTATION) under a private namespace name, which rules out
 // any symbol interposition between the two copies. Images are not decoded:
 // dtx carries their bytes through unchanged.
 #ifdef TINY_GLTF_H_
-#error "include read/tinygltf.h, not tiny_gltf.h"
+#error "include gltf/tinygltf.h, not tiny_gltf.h"
 #endif
 #define tinygltf dtx_tinygltf
 #define TINYGLTF_NO_STB_IMAGE

@@ -1,0 +1,3 @@
+// The single translation unit that compiles tinygltf (see gltf/tinygltf.h).
+#define TINYGLTF_IMPLEMENTATION
+#include "gltf/tinygltf.h"

@@ -1,3 +1,0 @@
-// The single translation unit that compiles tinygltf (see read/tinygltf.h).
-#define TINYGLTF_IMPLEMENTATION
-#include "read/tinygltf.h"
