@@ -1,0 +1,146 @@
+#pragma once
+// Internal: the steps of the glTF writer (write_gltf.cpp's build() calls them
+// in this order; each reads what the earlier ones left in GltfBuild). The
+// geometry comes from the Asset and the transferred content only; the
+// target's document (when it has one) is copied for what the Asset does not
+// hold (materials, textures, images, extensions, extras).
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "dtx/write.h"
+#include "gltf/tinygltf.h"
+#include "write/buffer_builder.h"
+
+namespace dtx {
+
+using Eigen::Index;
+
+// One retargeted primitive placed by one output node. A world-space delta d
+// of vertex v is stored as inv(v) * d: the placement's linear part is one
+// matrix for a node-placed mesh, one per vertex for a skinned mesh that keeps
+// its rig (the blended joint matrices at rest), the identity for a skinned
+// mesh written without its rig (its base is rewritten as the world rest).
+struct Placed {
+  int instance = -1;
+  Eigen::Matrix3d Ainv = Eigen::Matrix3d::Identity();  // inverse linear part of the placement
+  Eigen::Matrix3d A = Eigen::Matrix3d::Identity();
+  std::vector<Eigen::Matrix3d> Av, Avinv;  // per vertex (skinned, rig kept); empty: A for every vertex
+  bool world_base = false;                 // base attributes below are world space and replace the stored ones
+  Eigen::MatrixXd position, normal, tangent;  // base attributes, normal/tangent may be empty
+  const Eigen::Matrix3d& lin(Index v) const { return Av.empty() ? A : Av[std::size_t(v)]; }
+  const Eigen::Matrix3d& inv(Index v) const { return Avinv.empty() ? Ainv : Avinv[std::size_t(v)]; }
+};
+
+// The deltas of one morph target, rows in SceneMesh vertex order, each row in
+// its instance's local space (before any quantization scale).
+struct TargetDeltas {
+  Eigen::MatrixX3d position, normal, tangent;  // normal/tangent: empty rows when unused
+};
+
+struct WeightsTrack {
+  std::string name;
+  Interpolation interpolation = Interpolation::Linear;
+  std::vector<double> times;
+  Eigen::MatrixXd values;  // rows: keys (x3 for CUBICSPLINE), cols: targets
+};
+
+// A retargeted output mesh: the node that places it and its instances.
+struct OutMesh {
+  int node = -1;  // placement node
+  int source_node = -1;
+  bool skinned = false;
+  std::vector<int> instances;
+  double scale = 1.0;  // quantization scale
+};
+
+// What the steps share, filled top to bottom.
+struct GltfBuild {
+  GltfBuild(const Asset& input, const SceneMesh& scene, const OutputContent& c, const WriteOptions& o, Diagnostics& d,
+            bool w);
+  GltfBuild(const GltfBuild&) = delete;
+
+  // inputs
+  Asset normals_added;  // static formats: the target with area-weighted normals
+  const Asset& target;  // the Asset every step reads geometry from
+  const SceneMesh& sm;
+  const OutputContent& content;
+  const WriteOptions& opt;
+  Diagnostics& diag;
+  bool warn;          // false: no warnings (a measuring build)
+  std::string file;   // for messages
+  bool frames_mode;
+
+  // check_content
+  Index V = 0;
+  std::vector<const Points*> shapes;  // one per target (frames mode: every frame)
+  std::vector<std::string> names;     // target names
+  std::vector<WeightsTrack> tracks;   // targets mode: the source's weights animations
+  double diag_len = 0, zero_tol = 0;
+  // place_instances
+  std::vector<Placed> placed;  // per instance
+  bool any_normals = false, any_tangents = false;
+  Eigen::MatrixX3d rest_normals;  // world rest normals, SceneMesh order
+  // compute_deltas, fit_delta_basis, weights_tracks
+  std::vector<TargetDeltas> deltas;        // one per written target
+  std::vector<TargetDeltas> frame_deltas;  // with a basis: the per-frame deltas it replaced
+  Eigen::MatrixXd coefficients;            // frames by targets (basis); empty: one target per frame
+  Index T = 0;                             // targets written per retargeted mesh
+  WriteStats stats;
+  // start_document onwards
+  tinygltf::Model out;
+  BufferBuilder bb{out};
+  std::map<int, OutMesh> out_meshes;  // output mesh index -> retargeted data
+  std::vector<int> mesh_source;       // output mesh -> Asset mesh
+  std::vector<int> skin_source;       // output skin -> Asset skin
+  std::map<int, double> skin_scale;   // output skin index -> quantization scale
+};
+
+//! Checks the instances against the Asset and the content against the mode;
+//! collects the target shapes, their names and (targets mode) weights tracks.
+void check_content(GltfBuild& b);
+//! Per instance: the placement (node world matrix, per-vertex rest joint
+//! blend, or the world rest for a rig-less skinned mesh) and base attributes.
+void place_instances(GltfBuild& b);
+//! Per target: position deltas in stored space, normals and tangents rotated
+//! with their triangles (morph_normals.h).
+void compute_deltas(GltfBuild& b);
+//! max_error > 0: replaces the per-frame deltas by the smallest SVD basis.
+void fit_delta_basis(GltfBuild& b);
+//! Frames mode: one weights track per clip (one-hot per frame, or basis coefficients).
+void weights_tracks(GltfBuild& b);
+//! The output document: the target's (or one built from the Asset), no data.
+void start_document(GltfBuild& b);
+//! One mesh per retargeted node (shared meshes copied), skinned ones at a root.
+void assign_nodes(GltfBuild& b);
+//! opt.quantize: per retargeted mesh, the largest position delta component.
+void quantization_scales(GltfBuild& b);
+//! opt.quantize: the scale carried by each mesh's node (or a child, or the skin).
+void place_quantized_meshes(GltfBuild& b);
+//! Drops unused skins; inverse bind matrices from the Asset, times any scale.
+void write_skins(GltfBuild& b);
+//! Every primitive from the Asset's decoded data; retargeted ones get the targets.
+void write_meshes(GltfBuild& b);
+//! Images embedded as buffer views (an unreadable external one keeps its URI).
+void embed_images(GltfBuild& b);
+//! One weights animation per track, one channel per retargeted node.
+void write_animations(GltfBuild& b);
+//! Extensions, generator, the buffer.
+void finish_document(GltfBuild& b);
+
+//! The morph target accessors of one retargeted primitive (inst_index < 0: a
+//! primitive of a retargeted mesh outside the selection, all-zero targets).
+std::vector<std::map<std::string, int>> add_targets(BufferBuilder& bb, const GltfBuild& b,
+                                                    const std::vector<TargetDeltas>& deltas, int inst_index,
+                                                    const Primitive& prim, double scale, WriteStats& stats);
+
+//! With a basis: the bytes one target per frame would take beyond what the
+//! basis takes (targets' accessors, weights outputs and their JSON), from
+//! encoding both sets of targets once more into scratch buffers, not from a
+//! second build. 0 without a basis.
+std::size_t basis_bytes_saved(const GltfBuild& b);
+
+}  // namespace dtx
