@@ -452,6 +452,11 @@ TEST_CASE("CesiumMan: keep_target_rig, quantize, max_error and gltf+bin outputs 
     CHECK(stats.basis_size < int(content.clips[0].frames.size()));
     CHECK(stats.basis_error <= 1e-3);
     CHECK(stats.bytes_saved > 0);
+    // measured without a second build, it matches the size of the per-frame file
+    Diagnostics q;
+    const double per_frame = double(gltf_bytes(l.asset, l.scene, content, WriteOptions{}, true, q).size());
+    const double truth = per_frame - double(stats.bytes);
+    CHECK(std::abs(double(stats.bytes_saved) - truth) <= 0.02 * truth);
     test::require_valid(file);
     check_frames_with_three(file, l, content, stats, 1e-3 * diag + 1e-5 * diag);
   }
