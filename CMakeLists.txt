@@ -75,9 +75,8 @@ set(DTX_WARNINGS -Wall -Wextra -Wno-unused-parameter)
 # Exceptions to "own folder only", as <stage>:<stage whose src/ folder it may
 # include>, each with its reason; the include check allows exactly these and
 # fails on one that is no longer used.
-#   write:read  write includes read's tinygltf.h and gltf_document.h (the
-#               parsed document); house-write removes this (issue 15).
-set(DTX_PRIVATE_INCLUDE_EXCEPTIONS write:read)
+# (none: write and read share tinygltf through the internal library src/gltf)
+set(DTX_PRIVATE_INCLUDE_EXCEPTIONS)
 
 set_property(GLOBAL PROPERTY DTX_LIBRARIES "")
 function(dtx_stage name)
@@ -129,14 +128,18 @@ dtx_stage(core HEADERS atomic_file.h correspondence.h diagnostics.h error.h hash
           LIBS Eigen3::Eigen
           PRIVATE_LIBS xxhash::xxhash ${_json} DEFS DTX_VERSION_STRING="${PROJECT_VERSION}")
 target_compile_features(dtx_core PUBLIC cxx_std_20)
-dtx_stage(read HEADERS asset.h DEPS core
+# src/gltf: tinygltf (the one TINYGLTF_IMPLEMENTATION) and GltfDocument, an internal
+# library that read and write both use (neither includes the other's private headers).
+dtx_stage(gltf INTERNAL DEPS core PRIVATE_INCLUDES ${TINYGLTF_INCLUDE_DIR})
+target_include_directories(dtx_gltf INTERFACE $<BUILD_INTERFACE:${TINYGLTF_INCLUDE_DIR}>)
+dtx_stage(read HEADERS asset.h DEPS gltf core
           PRIVATE_INCLUDES ${TINYGLTF_INCLUDE_DIR} PRIVATE_LIBS draco::draco OpenMeshCore assimp::assimp ${_json})
 dtx_stage(prepare DEPS core)
 dtx_stage(sample DEPS read core)
 dtx_stage(correspond HEADERS correspondence_cache.h markers.h DEPS prepare core
           LIBS CHOLMOD::CHOLMOD Threads::Threads PRIVATE_INCLUDES ${NANOFLANN_INCLUDE_DIR} PRIVATE_LIBS ${_json})
 dtx_stage(transfer DEPS core LIBS CHOLMOD::CHOLMOD Threads::Threads)
-dtx_stage(write DEPS read sample core PRIVATE_INCLUDES ${TINYGLTF_INCLUDE_DIR} PRIVATE_LIBS ${_json})
+dtx_stage(write DEPS gltf read sample core PRIVATE_INCLUDES ${TINYGLTF_INCLUDE_DIR} PRIVATE_LIBS ${_json})
 dtx_stage(preview DEPS core PRIVATE_LIBS PNG::PNG)
 dtx_stage(batch HEADERS pipeline.h DEPS read prepare sample correspond transfer write preview core
           PRIVATE_LIBS ${_json})
@@ -146,7 +149,7 @@ add_library(dtx INTERFACE)
 add_library(dtx::dtx ALIAS dtx)
 target_sources(dtx INTERFACE FILE_SET HEADERS BASE_DIRS ${CMAKE_CURRENT_SOURCE_DIR}/include
                FILES ${CMAKE_CURRENT_SOURCE_DIR}/include/dtx/dtx.h)
-set(DTX_STAGE_TARGETS dtx_core dtx_read dtx_prepare dtx_sample dtx_correspond dtx_transfer dtx_write
+set(DTX_STAGE_TARGETS dtx_core dtx_gltf dtx_read dtx_prepare dtx_sample dtx_correspond dtx_transfer dtx_write
                       dtx_preview dtx_batch)
 target_link_libraries(dtx INTERFACE ${DTX_STAGE_TARGETS})
 
