@@ -11,15 +11,23 @@ cd "$here"
 [ -f build-fuzz/CMakeCache.txt ] || CC=clang CXX=clang++ cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=Release \
   "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -gline-tables-only" \
   -DDTX_FUZZ=ON -DDTX_BUILD_TESTS=OFF -DDTX_BUILD_BENCH=OFF >/dev/null
-cmake --build build-fuzz -j"$(nproc)" --target fuzz_gltf fuzz_obj fuzz_markers fuzz_manifest fuzz_cache
+cmake --build build-fuzz -j"$(nproc)" --target fuzz_gltf fuzz_obj fuzz_off fuzz_ply fuzz_stl fuzz_markers fuzz_manifest fuzz_cache
 data="$here/../shared/data"
 seeds=build-fuzz/seeds
-mkdir -p "$seeds"/{gltf,obj,markers,manifest,cache} build-fuzz/crashes
+mkdir -p "$seeds"/{gltf,obj,off,ply,stl,markers,manifest,cache} build-fuzz/crashes
 cp -f samples/*.gltf "$seeds/gltf/" 2>/dev/null || true
 find "$data/gltf" \( -name '*.gltf' -o -name '*.glb' \) -size -400k -exec cp -f {} "$seeds/gltf/" \; 2>/dev/null || true
 find tests/data -name '*.gl*' -exec cp -f {} "$seeds/gltf/" \; 2>/dev/null || true
 printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n' > "$seeds/obj/tri.obj"
 printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nvn 0 0 1\nf 1//1 2//1 4//1 3//1\n' > "$seeds/obj/quad.obj"
+cp -f tests/data/hostile/*.obj "$seeds/obj/" 2>/dev/null || true
+cp -f tests/data/hostile/*.ply "$seeds/ply/" 2>/dev/null || true
+printf 'OFF\n4 2 0\n0 0 0\n1 0 0\n0 1 0\n1 1 0\n3 0 1 2\n4 0 1 3 2\n' > "$seeds/off/quad.off"
+printf 'ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n' > "$seeds/ply/bin.ply"
+printf '\0\0\0\0\0\0\0\0\0\0\0\0\0\0\200\77\0\0\0\0\0\0\0\0\0\0\0\0\0\0\200\77\0\0\3\0\0\0\0\0\0\0\1\0\0\0\2\0\0\0' >> "$seeds/ply/bin.ply"
+printf 'solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\nendsolid t\n' > "$seeds/stl/tri.stl"
+find "$data" \( -name '*.ply' -o -name '*.off' -o -name '*.stl' \) -size -400k 2>/dev/null | while read -r f; do
+  cp -f "$f" "$seeds/${f##*.}/" 2>/dev/null || true; done
 cp -f samples/markers.json "$seeds/markers/"
 [ -f "$data/sumner/horse-camel.cons" ] && cp -f "$data/sumner/horse-camel.cons" "$seeds/markers/"
 cp -f docs/examples/*.json "$seeds/manifest/" 2>/dev/null || true
@@ -30,8 +38,9 @@ if [ ! -f "$seeds/cache/samples.dtxcorr" ] && [ -x build/dtx ]; then
     -o "$seeds/cache/samples.dtxcorr" || true
 fi
 status=0
-declare -A smoke_runs=([gltf]=4000 [obj]=100000 [markers]=100000 [manifest]=100000 [cache]=50000)
-for h in gltf obj markers manifest cache; do
+declare -A smoke_runs=([gltf]=4000 [obj]=100000 [off]=50000 [ply]=50000 [stl]=50000 [markers]=100000 [manifest]=100000 [cache]=50000)
+only="${FUZZ_ONLY:-gltf obj off ply stl markers manifest cache}"
+for h in $only; do
   if [ "$seconds" = smoke ]; then
     limit=(-seed=1 -runs="${smoke_runs[$h]}")
     echo "fuzz_$h: ${smoke_runs[$h]} inputs, seed 1" >&2

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "dtx/diagnostics.h"
+#include "dtx/path_safety.h"
 #include "dtx/pipeline.h"
 
 namespace dtx {
@@ -17,9 +18,27 @@ struct BatchJob {
   RetargetSettings settings;
 };
 
+struct ManifestOptions {
+  //! Folder every path the manifest writes (output, its .bin, fitted,
+  //! frames-obj, cache-dir) must resolve into; empty = the manifest's folder.
+  std::string output_root;
+  bool allow_outside = false;  //!< --allow-outside: no output-root check
+  bool force = false;          //!< --force: outputs may be inputs or other outputs
+};
+
 //! Reads a manifest (schemas/manifest.schema.json); relative paths are
-//! relative to the manifest's folder. \throw InputError, UsageError
-std::vector<BatchJob> read_manifest(const std::string& path);
+//! relative to the manifest's folder. Refused before any job runs: duplicate
+//! JSON keys, control characters in paths, written paths outside the output
+//! root (symlinks resolved), outputs without the extension their role needs,
+//! and, unless options.force, an output that is an input of any job or an
+//! output of another (resolved paths and file identity: a symlinked folder or
+//! a hard link counts; two jobs sharing a frames folder count).
+//! \throw InputError, UsageError
+std::vector<BatchJob> read_manifest(const std::string& path, const ManifestOptions& options = {});
+
+//! Every path a job writes: output (and its .bin for .gltf), its completion
+//! record `<output>.dtx-job`, fitted, and the frames folder (folder = true).
+std::vector<PathRole> job_outputs(const RetargetSettings& settings);
 
 struct BatchOptions {
   int jobs = 0;        //!< parallel jobs; 0 = number of cores

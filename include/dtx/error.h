@@ -17,6 +17,7 @@ enum class ErrorKind : int {
   Solver = 6,          //!< sparse factorization or solve failed
   Write = 7,           //!< output could not be written
   Interrupted = 8,     //!< SIGINT/SIGTERM received
+  Resource = 10,       //!< the work needs more memory than the budget (or the system) allows
 };
 
 //! Base class of every dtx exception.
@@ -57,6 +58,13 @@ class WriteError : public Error {
 class InterruptedError : public Error {
  public:
   explicit InterruptedError(const std::string& m) : Error(ErrorKind::Interrupted, m) {}
+};
+
+//! The work would need more memory than allowed; the message names the input
+//! and the amount.
+class ResourceError : public Error {
+ public:
+  explicit ResourceError(const std::string& m) : Error(ErrorKind::Resource, m) {}
 };
 
 //! Short stable name of an error kind ("input", "solver", ...), used in reports.

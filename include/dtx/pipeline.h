@@ -36,7 +36,19 @@ struct RetargetSettings {
   double max_error = 0;                    //!< relative to bbox diagonal; 0 = one target per frame
   bool keep_target_rig = false;
   double threshold = 0;                    //!< compatible-triangle threshold, mean target edge lengths; 0 = default (1)
+  bool force = false;                      //!< allow outputs that are inputs or other outputs
+  double max_memory = 0;                   //!< bytes the decoded work may take; 0 = kDefaultMaxMemory
 };
+
+//! Default memory budget of one job (8 GiB): the decoded vertices x
+//! instances x targets of each input, and the frames to transfer, are
+//! estimated before anything is allocated and refused above it (ResourceError).
+constexpr double kDefaultMaxMemory = 8.0 * 1024 * 1024 * 1024;
+
+//! Refuses, before any work, outputs that are inputs (or their buffers and
+//! images) or other outputs, unless settings.force, and outputs that cannot
+//! be written. `report` is the --report path, if any. 	hrow UsageError, WriteError
+void check_paths(const RetargetSettings& settings, const std::string& report = {});
 
 //! Validates option values and combinations. \throw UsageError
 void validate(const RetargetSettings& settings);
@@ -66,7 +78,10 @@ struct CorrespondSettings {
   std::string source, target, markers, output, fitted;
   std::vector<std::string> source_nodes, target_nodes;
   double threshold = 0;
+  bool force = false;  //!< allow outputs that are inputs or other outputs
 };
+//! As check_paths for retarget. \throw UsageError, WriteError
+void check_paths(const CorrespondSettings& settings, const std::string& report = {});
 //! Computes a correspondence from markers and writes the cache file.
 RunReport correspond(const CorrespondSettings& settings, Diagnostics& diag);
 

@@ -17,6 +17,10 @@ struct ReadOptions {
   //! Largest element count accepted for any accessor, index list or mesh;
   //! larger counts are refused with the number named, before allocating.
   std::size_t max_elements = 50'000'000;
+  //! Bytes the decoded geometry may take (vertices x instances x morph
+  //! targets, estimated from the accessor counts before decoding, with the
+  //! later stages' copies); above it read_asset throws ResourceError. 0 = no limit.
+  double max_memory = 8.0 * 1024 * 1024 * 1024;
 };
 
 //! Reads any supported file, chosen by extension (case-insensitive): .gltf,
@@ -26,7 +30,8 @@ struct ReadOptions {
 //! one mesh, one primitive, with no document. Safe to call from several
 //! threads. See docs/reading.md for what is supported and refused.
 //! \throw InputError (malformed/unreadable; the message starts with the path),
-//!        UnsupportedError (format, glTF version or required extension)
+//!        UnsupportedError (format, glTF version or required extension),
+//!        ResourceError (decoded size above options.max_memory)
 Asset read_asset(const std::string& path, Diagnostics& diag, const ReadOptions& options = {});
 
 //! Reads a static mesh file (OBJ/PLY/OFF/STL) as stored: vertices in file

@@ -5,6 +5,8 @@
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
+#include <new>
+#include <set>
 #include <thread>
 
 #include <nlohmann/json.hpp>
@@ -77,12 +79,27 @@ std::string job_hash(const RetargetSettings& s) {
 
 std::string stamp_path(const std::string& output) { return output + ".dtx-job"; }
 
+// The completion record lists every file the job committed with its hash:
+// the job is up to date only if each is still there, unchanged, and the
+// record covers every output the settings ask for (a deleted frames folder
+// or fitted file makes the job run again).
 bool up_to_date(const RetargetSettings& s, const std::string& hash) {
   std::error_code ec;
   if (!fs::exists(s.output, ec) || !fs::exists(stamp_path(s.output), ec)) return false;
   try {
     const json stamp = json::parse(read_file(stamp_path(s.output)));
-    return stamp.value("job", "") == hash && stamp.value("output", "") == hash_file(s.output);
+    if (stamp.value("job", "") != hash || !stamp.contains("outputs") || !stamp["outputs"].is_array()) return false;
+    std::set<std::string> files;
+    bool frames = false;
+    for (const json& o : stamp["outputs"]) {
+      const std::string p = o.at("path").get<std::string>();
+      if (hash_or_missing(p) != o.at("hash").get<std::string>()) return false;
+      files.insert(p);
+      frames = frames || (!s.frames_obj.empty() && fs::path(p).parent_path() == fs::path(s.frames_obj));
+    }
+    for (const PathRole& o : job_outputs(s))
+      if (o.path != stamp_path(s.output) && !o.folder && !files.count(o.path)) return false;
+    return s.frames_obj.empty() || frames;
   } catch (const std::exception&) {
     return false;
   }
@@ -151,15 +168,29 @@ std::vector<JobResult> run_batch(const std::string& manifest_path, const std::ve
           r.status = "skipped";
         } else {
           Diagnostics job_diag([&](const std::string& w) { diag.warn(job.name + ": " + w); });
-          retarget(job.settings, job_diag, shared.get());
-          const json stamp = {{"job", hash}, {"output", hash_file(job.settings.output)}};
-          write_file_atomic(stamp_path(job.settings.output), stamp.dump() + "\n");
+          // Every output goes to a temporary; they are renamed together, in
+          // the order written, the completion record last, or not at all.
+          OutputTransaction tx;
+          for (const PathRole& o : job_outputs(job.settings)) tx.capture(o.path, o.folder);
+          {
+            OutputTransaction::Scope scope(tx);
+            retarget(job.settings, job_diag, shared.get());
+            json outputs = json::array();
+            for (const auto& p : tx.pending()) outputs.push_back({{"path", p.path}, {"hash", hash_file(p.temp)}});
+            const json stamp = {{"job", hash}, {"outputs", outputs}};
+            write_file_atomic(stamp_path(job.settings.output), stamp.dump() + "\n");
+          }
+          tx.commit();
           r.status = "ok";
         }
       } catch (const Error& e) {
         r.status = "failed";
         r.error = e.what();
         r.exit_code = static_cast<int>(e.kind());
+      } catch (const std::bad_alloc&) {
+        r.status = "failed";
+        r.error = job.settings.source + " onto " + job.settings.target + ": out of memory";
+        r.exit_code = static_cast<int>(ErrorKind::Resource);
       } catch (const std::exception& e) {
         r.status = "failed";
         r.error = std::string("internal: ") + e.what();

@@ -1,11 +1,17 @@
+#include <sys/stat.h>
+
+#include <algorithm>
 #include <filesystem>
+#include <map>
 #include <set>
 
 #include <nlohmann/json.hpp>
 
+#include "core/json_unique.h"
 #include "dtx/atomic_file.h"
 #include "dtx/batch.h"
 #include "dtx/error.h"
+#include "dtx/path_safety.h"
 
 namespace dtx {
 
@@ -21,13 +27,13 @@ std::string resolve(const fs::path& base, const std::string& p) {
 }
 
 std::vector<std::string> string_list(const json& v, const std::string& where) {
-  if (v.is_string()) return {v.get<std::string>()};
+  if (v.is_string()) return check_path_characters(v.get<std::string>(), where), std::vector<std::string>{v.get<std::string>()};
   if (v.is_number_integer()) return {std::to_string(v.get<long long>())};
   if (!v.is_array()) throw InputError(where + ": expected a string or an array of strings");
   std::vector<std::string> out;
   for (const json& e : v) {
     if (e.is_string())
-      out.push_back(e.get<std::string>());
+      check_path_characters(e.get<std::string>(), where), out.push_back(e.get<std::string>());
     else if (e.is_number_integer())
       out.push_back(std::to_string(e.get<long long>()));
     else
@@ -42,6 +48,7 @@ void apply(RetargetSettings& s, const std::string& key, const json& v, const fs:
   const std::string at = where + ": option '" + key + "'";
   auto str = [&]() {
     if (!v.is_string()) throw InputError(at + ": expected a string");
+    check_path_characters(v.get<std::string>(), at);
     return v.get<std::string>();
   };
   auto num = [&]() {
@@ -78,13 +85,116 @@ void apply(RetargetSettings& s, const std::string& key, const json& v, const fs:
     throw InputError(at + ": unknown option (options are named as the `dtx retarget` flags, e.g. \"max-error\")");
 }
 
+std::string lower_ext(const std::string& p) {
+  std::string e = fs::path(p).extension().string();
+  for (char& c : e) c = char(std::tolower((unsigned char)c));
+  return e;
+}
+
+std::vector<std::string> job_inputs(const RetargetSettings& s) {
+  std::vector<std::string> in{s.source, s.target, s.markers, s.correspondence, s.pins};
+  in.insert(in.end(), s.source_frames.begin(), s.source_frames.end());
+  for (const std::string& g : {s.source, s.target})
+    for (const std::string& f : referenced_files(g)) in.push_back(f);
+  in.erase(std::remove(in.begin(), in.end(), std::string()), in.end());
+  return in;
+}
+
+// Every written path under the output root, with the extension its role needs.
+void check_written_paths(const BatchJob& job, const std::string& where, const std::string& root,
+                         const ManifestOptions& o) {
+  const RetargetSettings& s = job.settings;
+  const std::string out_ext = lower_ext(s.output);
+  if (out_ext != ".glb" && out_ext != ".gltf")
+    throw InputError(where + ": output " + s.output + " must end in .glb or .gltf");
+  if (!s.fitted.empty() && lower_ext(s.fitted) != ".obj")
+    throw InputError(where + ": fitted " + s.fitted + " must end in .obj (it is written as OBJ)");
+  if (o.allow_outside) return;
+  std::vector<PathRole> written = job_outputs(s);
+  if (!s.cache_dir.empty()) written.push_back({"cache-dir", s.cache_dir, true});
+  for (const PathRole& w : written)
+    if (!is_under(w.path, root))
+      throw InputError(where + ": " + w.role + " " + w.path + " resolves to " + resolved_path(w.path) +
+                       ", outside the output root " + resolved_path(root) +
+                       " (give --output-root DIR, or --allow-outside to write there)");
+}
+
+// One pass over every job: each written file known by resolved path and by
+// (device, inode), each frames folder by resolved path.
+void check_collisions(const std::vector<BatchJob>& jobs, const std::string& manifest) {
+  std::map<std::string, std::string> by_path;                        // resolved -> "job N input/output X"
+  std::map<std::pair<dev_t, ino_t>, std::string> by_inode;
+  std::map<std::string, std::string> folders;                        // frames folders
+  auto key_of = [](const std::string& p, std::pair<dev_t, ino_t>& id) {
+    struct stat st {};
+    if (::stat(p.c_str(), &st) != 0 || !S_ISREG(st.st_mode)) return false;
+    id = {st.st_dev, st.st_ino};
+    return true;
+  };
+  auto remember = [&](const std::string& p, const std::string& who) {
+    by_path.emplace(resolved_path(p), who);
+    std::pair<dev_t, ino_t> id;
+    if (key_of(p, id)) by_inode.emplace(id, who);
+  };
+  auto find = [&](const std::string& p) -> const std::string* {
+    auto it = by_path.find(resolved_path(p));
+    if (it != by_path.end()) return &it->second;
+    std::pair<dev_t, ino_t> id;
+    if (key_of(p, id)) {
+      auto jt = by_inode.find(id);
+      if (jt != by_inode.end()) return &jt->second;
+    }
+    return nullptr;
+  };
+  auto name = [](const BatchJob& j) { return "job " + std::to_string(j.index) + " ('" + j.name + "')"; };
+  for (const BatchJob& j : jobs)
+    for (const std::string& in : job_inputs(j.settings)) remember(in, name(j) + " input " + in);
+  for (const BatchJob& j : jobs) {
+    for (const PathRole& o : job_outputs(j.settings)) {
+      const std::string who = name(j) + " " + o.role + " " + o.path;
+      auto refuse = [&](const std::string& other) {
+        throw UsageError(manifest + ": " + who + " is also " + other +
+                         " (the same file once symlinks are resolved); refused before running any job "
+                         "(give --force to allow it)");
+      };
+      if (o.folder) {
+        const std::string r = resolved_path(o.path);
+        auto [it, fresh] = folders.emplace(r, who);
+        if (!fresh) refuse(it->second);
+        continue;
+      }
+      if (const std::string* other = find(o.path)) refuse(*other);
+      remember(o.path, who);
+    }
+  }
+  // a file written or read inside a frames folder under a frame name
+  for (const auto& [p, who] : by_path) {
+    const fs::path fp(p);
+    if (fp.filename().string().rfind("frame_", 0) != 0 || fp.extension() != ".obj") continue;
+    auto f = folders.find(fp.parent_path().string());
+    if (f != folders.end())
+      throw UsageError(manifest + ": " + f->second + " would write over " + who + "; refused before running any job "
+                       "(give --force to allow it)");
+  }
+}
+
 }  // namespace
 
-std::vector<BatchJob> read_manifest(const std::string& path) {
+std::vector<PathRole> job_outputs(const RetargetSettings& s) {
+  std::vector<PathRole> out{{"output", s.output}};
+  if (lower_ext(s.output) == ".gltf")
+    out.push_back({"output buffer", (fs::path(s.output).parent_path() / (fs::path(s.output).stem().string() + ".bin")).string()});
+  if (!s.fitted.empty()) out.push_back({"fitted", s.fitted});
+  if (!s.frames_obj.empty()) out.push_back({"frames-obj", s.frames_obj, true});
+  out.push_back({"completion record", s.output + ".dtx-job"});
+  return out;
+}
+
+std::vector<BatchJob> read_manifest(const std::string& path, const ManifestOptions& options) {
   const std::string text = read_file(path);
   json doc;
   try {
-    doc = json::parse(text);
+    doc = detail::parse_json_unique(text, path);
   } catch (const json::exception& e) {
     throw InputError(path + ": not valid JSON: " + e.what());
   }
@@ -126,9 +236,13 @@ std::vector<BatchJob> read_manifest(const std::string& path) {
       throw InputError(where + ": needs \"source\", \"target\" and \"output\"");
     if (!outputs.insert(fs::path(job.settings.output).lexically_normal().string()).second)
       throw InputError(where + ": output " + job.settings.output + " is written by an earlier job too");
+    check_written_paths(job, where, options.output_root.empty() ? (base.empty() ? std::string(".") : base.string())
+                                                                 : options.output_root, options);
+    job.settings.force = options.force;
     jobs.push_back(std::move(job));
     ++index;
   }
+  if (!options.force) check_collisions(jobs, path);
   return jobs;
 }
 

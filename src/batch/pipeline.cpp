@@ -15,6 +15,7 @@
 #include "dtx/error.h"
 #include "dtx/hash.h"
 #include "dtx/markers.h"
+#include "dtx/path_safety.h"
 #include "dtx/read.h"
 #include "dtx/transfer.h"
 #include "dtx/write.h"
@@ -63,8 +64,70 @@ class SharedWork {
 
 std::shared_ptr<SharedWork> make_shared_work() { return std::make_shared<SharedWork>(); }
 
+namespace {
+
+std::vector<PathRole> gltf_inputs(const std::string& role, const std::string& path) {
+  std::vector<PathRole> out{{role, path}};
+  for (const std::string& f : referenced_files(path)) out.push_back({role + " buffer/image", f});
+  return out;
+}
+
+// A .gltf output also writes <stem>.bin beside it.
+std::vector<PathRole> gltf_outputs(const std::string& role, const std::string& path) {
+  std::vector<PathRole> out{{role, path}};
+  if (detail::extension(path) == "gltf")
+    out.push_back({role + " buffer", (fs::path(path).parent_path() / (fs::path(path).stem().string() + ".bin")).string()});
+  return out;
+}
+
+void check_all(const std::vector<PathRole>& inputs, const std::vector<PathRole>& outputs, bool force) {
+  if (!force) check_outputs(inputs, outputs);
+  for (const PathRole& o : outputs) check_writable(o.path);
+}
+
+std::string report_target(const std::string& report) { return report == "-" ? std::string("/dev/stdout") : report; }
+
+}  // namespace
+
+void check_paths(const RetargetSettings& s, const std::string& report) {
+  std::vector<PathRole> in = gltf_inputs("SOURCE", s.source), t = gltf_inputs("TARGET", s.target);
+  in.insert(in.end(), t.begin(), t.end());
+  for (const auto& f : s.source_frames) in.push_back({"--source-frames", f});
+  in.push_back({"--markers", s.markers});
+  in.push_back({"--correspondence", s.correspondence});
+  in.push_back({"--pin", s.pins});
+  std::vector<PathRole> out = gltf_outputs("-o", s.output);
+  out.push_back({"--fitted", s.fitted});
+  out.push_back({"--frames-obj", s.frames_obj, true});
+  if (!report.empty() && report != "-") out.push_back({"--report", report_target(report)});
+  check_all(in, out, s.force);
+}
+
+void check_paths(const CorrespondSettings& s, const std::string& report) {
+  std::vector<PathRole> in = gltf_inputs("SOURCE", s.source), t = gltf_inputs("TARGET", s.target);
+  in.insert(in.end(), t.begin(), t.end());
+  in.push_back({"--markers", s.markers});
+  std::vector<PathRole> out{{"-o", s.output}, {"--fitted", s.fitted}};
+  if (!report.empty() && report != "-") out.push_back({"--report", report_target(report)});
+  check_all(in, out, s.force);
+}
+
 void validate(const RetargetSettings& s) {
   if (s.source.empty() || s.target.empty()) throw UsageError("retarget needs a SOURCE and a TARGET");
+  for (const auto& [role, p] : std::vector<std::pair<const char*, const std::string*>>{
+           {"SOURCE", &s.source}, {"TARGET", &s.target}, {"-o", &s.output}, {"--markers", &s.markers},
+           {"--correspondence", &s.correspondence}, {"--cache-dir", &s.cache_dir}, {"--pin", &s.pins},
+           {"--frames-obj", &s.frames_obj}, {"--fitted", &s.fitted}})
+    check_path_characters(*p, role);
+  for (const auto& f : s.source_frames) check_path_characters(f, "--source-frames");
+  if (!s.fitted.empty() && detail::extension(s.fitted) != "obj")
+    throw UsageError("--fitted " + s.fitted + ": the fitted mesh is written as OBJ and must end in .obj");
+  if (!s.fitted.empty() && !s.correspondence.empty())
+    throw UsageError("--fitted goes with --markers: a --correspondence file holds the triangle pairs, not the fitted "
+                     "mesh (write it with dtx correspond --fitted)");
+  if (!s.fitted.empty() && s.markers.empty())
+    throw UsageError("--fitted writes the source fitted onto the target from --markers; give --markers too");
+  if (s.max_memory < 0) throw UsageError("--max-memory must be >= 0");
   const std::string out_ext = detail::extension(s.output);
   if (out_ext != "glb" && out_ext != "gltf")
     throw UsageError("-o " + s.output + ": the output must end in .glb or .gltf");
@@ -189,18 +252,74 @@ Frames gather_frames(const RetargetSettings& s, const Side& src, Diagnostics& di
 
 std::string settings_key(double threshold) { return "threshold=" + std::to_string(threshold); }
 
+std::string format_bytes(double b) {
+  char t[32];
+  if (b >= 1 << 30)
+    std::snprintf(t, sizeof t, "%.1f GiB", b / (1 << 30));
+  else if (b >= 1 << 20)
+    std::snprintf(t, sizeof t, "%.0f MiB", b / (1 << 20));
+  else
+    std::snprintf(t, sizeof t, "%.0f KiB", b / 1024);
+  return t;
+}
+
+// Upper bound of the frames the selected clips give: key times (the union is
+// at most the sum of the channels' key counts) or duration x fps.
+double frame_count_bound(const RetargetSettings& s, const Side& src) {
+  if (!s.source_frames.empty()) return double(s.source_frames.size());
+  const Asset& a = src.asset;
+  double frames = 0;
+  for (int ai : detail::select_animations(a, s.animations)) {
+    double keys = 0, t0 = 0, t1 = 0;
+    bool first = true;
+    for (const Channel& c : a.animations[std::size_t(ai)].channels) {
+      keys += double(c.input.size());
+      if (c.input.empty()) continue;
+      t0 = first ? c.input.front() : std::min(t0, c.input.front());
+      t1 = first ? c.input.back() : std::max(t1, c.input.back());
+      first = false;
+    }
+    frames += s.fps > 0 ? std::floor((t1 - t0) * s.fps) + 2 : keys;
+  }
+  return frames;
+}
+
+// Frames are held in memory until written (source and target positions,
+// doubles, plus the output's float deltas); in frames mode the weights
+// animation holds frames x frames keys. Until frames are streamed, their
+// count is capped by the memory they would need.
+void check_frame_budget(const RetargetSettings& s, const Side& src, const Side& tgt, double budget) {
+  const double frames = frame_count_bound(s, src);
+  const double vs = double(src.scene.mesh.V.rows()), vt = double(tgt.scene.mesh.V.rows());
+  const double need = frames * (vs + 2 * vt) * 3 * sizeof(double) + frames * vt * 3 * sizeof(float) +
+                      (s.mode == "targets" ? 0.0 : frames * frames * sizeof(float));
+  if (need > budget) {
+    const double per = (vs + 2 * vt) * 3 * sizeof(double) + vt * 3 * sizeof(float);  // need = f*per (+ 4 f^2)
+    const double fit = s.mode == "targets" ? std::floor(budget / per)
+                                           : std::floor((-per + std::sqrt(per * per + 16 * budget)) / 8);
+    throw ResourceError(s.source + ": " + std::to_string(long(frames)) + " frames (onto " + s.target + ", " +
+                        std::to_string(long(vt)) + " vertices) would need about " + format_bytes(need) +
+                        ", above the memory budget of " + format_bytes(budget) +
+                        "; select fewer clips (--animation), sample at a lower --fps, or raise --max-memory" +
+                        (fit > 0 && fit < frames ? " (about " + std::to_string(long(fit)) + " frames fit)" : ""));
+  }
+}
+
 }  // namespace
 
 RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* shared) {
   validate(s);
+  check_paths(s);
   RunReport report;
   Stopwatch sw;
   std::shared_ptr<SharedWork> local;
   if (!shared) local = make_shared_work(), shared = local.get();
 
   // read + prepare
-  Side src = detail::load_side(s.source, s.source_nodes, /*animated_default=*/s.source_frames.empty(), diag);
-  Side tgt = detail::load_side(s.target, s.target_nodes, /*animated_default=*/false, diag);
+  ReadOptions ro;
+  ro.max_memory = s.max_memory > 0 ? s.max_memory : kDefaultMaxMemory;
+  Side src = detail::load_side(s.source, s.source_nodes, /*animated_default=*/s.source_frames.empty(), diag, ro);
+  Side tgt = detail::load_side(s.target, s.target_nodes, /*animated_default=*/false, diag, ro);
   report.inputs.push_back({"source", s.source, hash_file(s.source)});
   report.inputs.push_back({"target", s.target, hash_file(s.target)});
   report.counts["source_vertices"] = static_cast<double>(src.welded.mesh.V.rows());
@@ -213,7 +332,8 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
   report.counts["target_non_manifold_edges"] = ta.non_manifold_edges;
   report.time("read", sw.lap());
 
-  // sample
+  // sample, after checking the frames fit the memory budget
+  check_frame_budget(s, src, tgt, ro.max_memory);
   Frames fr = gather_frames(s, src, diag, report);
   for (const auto& f : s.source_frames) report.inputs.push_back({"source-frame", f, hash_file(f)});
   report.time("sample", sw.lap());
@@ -242,18 +362,22 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
     CorrespondOptions co;
     if (s.threshold > 0) co.threshold = s.threshold;
     corr_key = "markers:" + src_hash + tgt_hash + hash_markers(markers) + settings_key(co.threshold);
-    corr = shared->get<Correspondence>(corr_key, [&]() -> std::shared_ptr<const Correspondence> {
-      CorrespondResult r = s.cache_dir.empty()
-                               ? correspond(src.welded.mesh, tgt.welded.mesh, markers, co, &diag)
-                               : load_or_compute(s.cache_dir, src.welded.mesh, tgt.welded.mesh, markers, co, &diag);
-      report.counts["pairs"] = static_cast<double>(r.pairs.size());
-      report.counts["fit_mean_distance"] = r.report.mean_distance;
-      report.counts["fit_max_distance"] = r.report.max_distance;
-      report.counts["flipped_triangles"] = r.report.flipped_triangles;
-      report.counts["correspondence_from_cache"] = r.report.from_cache ? 1 : 0;
-      if (!s.fitted.empty()) detail::write_obj(s.fitted, r.fitted, src.welded.mesh.F);
-      return std::make_shared<const Correspondence>(std::move(r.pairs));
+    // Shared by every job with the same inputs: each job still reports the
+    // fit and writes its own --fitted file.
+    const auto r = shared->get<CorrespondResult>(corr_key, [&]() -> std::shared_ptr<const CorrespondResult> {
+      return std::make_shared<const CorrespondResult>(
+          s.cache_dir.empty() ? correspond(src.welded.mesh, tgt.welded.mesh, markers, co, &diag)
+                              : load_or_compute(s.cache_dir, src.welded.mesh, tgt.welded.mesh, markers, co, &diag));
     });
+    report.counts["fit_mean_distance"] = r->report.mean_distance;
+    report.counts["fit_max_distance"] = r->report.max_distance;
+    report.counts["flipped_triangles"] = r->report.flipped_triangles;
+    report.counts["correspondence_from_cache"] = r->report.from_cache ? 1 : 0;
+    if (!s.fitted.empty()) {
+      detail::write_obj(s.fitted, r->fitted, src.welded.mesh.F);
+      report.outputs.push_back(s.fitted);
+    }
+    corr = std::shared_ptr<const Correspondence>(r, &r->pairs);
   } else {
     try {
       corr_key = "identity:" + src_hash + tgt_hash;
@@ -377,6 +501,11 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
 
 RunReport correspond(const CorrespondSettings& s, Diagnostics& diag) {
   if (s.markers.empty()) throw UsageError("correspond needs --markers");
+  for (const std::string* p : {&s.source, &s.target, &s.markers, &s.output, &s.fitted})
+    check_path_characters(*p, "correspond");
+  if (!s.fitted.empty() && detail::extension(s.fitted) != "obj")
+    throw UsageError("--fitted " + s.fitted + ": the fitted mesh is written as OBJ and must end in .obj");
+  check_paths(s);
   RunReport report;
   Stopwatch sw;
   Side src = detail::load_side(s.source, s.source_nodes, false, diag);

@@ -52,10 +52,10 @@ std::vector<std::string> animated_mesh_nodes(const Asset& a) {
 }
 
 Side load_side(const std::string& path, const std::vector<std::string>& nodes, bool animated_default,
-               Diagnostics& diag) {
+               Diagnostics& diag, const ReadOptions& options) {
   Side s;
   s.path = path;
-  s.asset = read_asset(path, diag);
+  s.asset = read_asset(path, diag, options);
   MeshSelection sel;
   sel.nodes = nodes;
   if (sel.nodes.empty() && animated_default) sel.nodes = animated_mesh_nodes(s.asset);

@@ -8,6 +8,7 @@
 #include "dtx/asset.h"
 #include "dtx/diagnostics.h"
 #include "dtx/prepare.h"
+#include "dtx/read.h"
 #include "dtx/sample.h"
 
 namespace dtx::detail {
@@ -43,7 +44,7 @@ std::vector<std::string> animated_mesh_nodes(const Asset& asset);
 
 //! Reads a file and builds its scene mesh and welded solver mesh.
 Side load_side(const std::string& path, const std::vector<std::string>& nodes, bool animated_default,
-               Diagnostics& diag);
+               Diagnostics& diag, const ReadOptions& options = {});
 
 //! Indices of the animations selected by name or index (all when empty).
 //! \throw UsageError naming the unknown clip and listing the known ones

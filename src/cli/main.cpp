@@ -3,8 +3,11 @@
 
 #include <CLI/CLI.hpp>
 
+#include <sys/resource.h>
+
 #include <chrono>
 #include <csignal>
+#include <new>
 #include <cstdio>
 #include <iostream>
 #include <sstream>
@@ -16,6 +19,7 @@
 #include "dtx/batch.h"
 #include "dtx/error.h"
 #include "dtx/hash.h"
+#include "dtx/path_safety.h"
 #include "dtx/pipeline.h"
 #include "dtx/read.h"
 #include "dtx/version.h"
@@ -64,6 +68,50 @@ void add_retarget_options(CLI::App* c, dtx::RetargetSettings& s) {
   c->add_option("--threshold", s.threshold,
                 "compatible-triangle distance threshold, in mean target edge lengths (default 1)")
       ->check(CLI::NonNegativeNumber);
+  c->add_flag("--force", s.force, "allow an output that is an input (or its buffer) or another output");
+}
+
+// Bytes from "8G", "512M", "1.5GiB", "100000000"; 0 when absent.
+double parse_bytes(const std::string& text) {
+  if (text.empty()) return 0;
+  std::size_t used = 0;
+  double v = 0;
+  try {
+    v = std::stod(text, &used);
+  } catch (const std::exception&) {
+    throw dtx::UsageError("--max-memory: '" + text + "' is not a size (e.g. 8G, 512M)");
+  }
+  std::string unit = text.substr(used);
+  for (char& c : unit) c = char(std::toupper((unsigned char)c));
+  double mul = 1;
+  if (unit == "K" || unit == "KB" || unit == "KIB") mul = 1024.0;
+  else if (unit == "M" || unit == "MB" || unit == "MIB") mul = 1024.0 * 1024;
+  else if (unit == "G" || unit == "GB" || unit == "GIB") mul = 1024.0 * 1024 * 1024;
+  else if (unit == "T" || unit == "TB" || unit == "TIB") mul = 1024.0 * 1024 * 1024 * 1024;
+  else if (!unit.empty() && unit != "B") throw dtx::UsageError("--max-memory: unknown unit '" + unit + "' (K, M, G, T)");
+  if (!(v > 0)) throw dtx::UsageError("--max-memory must be positive");
+  return v * mul;
+}
+
+// `--report -` is stdout.
+std::string report_target(const std::string& report) { return report == "-" ? std::string("/dev/stdout") : report; }
+
+// An output of inspect/preview that is one of its inputs.
+void refuse_overwrite(const std::string& role, const std::string& out, const std::vector<std::string>& inputs, bool force) {
+  if (out.empty()) return;
+  std::vector<dtx::PathRole> in;
+  for (const std::string& i : inputs) {
+    in.push_back({"input", i});
+    for (const std::string& f : dtx::referenced_files(i)) in.push_back({"input buffer/image", f});
+  }
+  if (!force) dtx::check_outputs(in, {{role, out}});
+  dtx::check_writable(out);
+}
+
+long peak_rss_mib() {
+  struct rusage ru {};
+  ::getrusage(RUSAGE_SELF, &ru);
+  return ru.ru_maxrss / 1024;
 }
 
 }  // namespace
@@ -87,7 +135,10 @@ int main(int argc, char** argv) {
                        ->footer("Example:\n  dtx retarget CesiumMan.glb camel.obj --markers m.json -o camel.glb\n"
                                 "  dtx retarget horse.obj horse.obj --source-frames poses/*.obj -o self.glb");
   add_retarget_options(retarget, rs);
-  retarget->add_option("--report", report_path, "write a JSON report (schemas/report.schema.json)");
+  retarget->add_option("--report", report_path, "write a JSON report (schemas/report.schema.json); - for stdout");
+  std::string max_memory;
+  retarget->add_option("--max-memory", max_memory,
+                       "memory budget of the decoded work, e.g. 16G (default 8G); above it: exit 10, before allocating");
 
   dtx::CorrespondSettings cs;
   auto* correspond = app.add_subcommand("correspond", "compute a triangle correspondence from markers")
@@ -101,7 +152,8 @@ int main(int argc, char** argv) {
   correspond->add_option("--target-node", cs.target_nodes, "target node(s)");
   correspond->add_option("--threshold", cs.threshold, "compatible-triangle distance threshold, in mean target edge lengths (default 1)")
       ->check(CLI::NonNegativeNumber);
-  correspond->add_option("--report", report_path, "write a JSON report");
+  correspond->add_option("--report", report_path, "write a JSON report; - for stdout");
+  correspond->add_flag("--force", cs.force, "allow an output that is an input or another output");
 
   std::string inspect_file;
   bool inspect_as_json = false;
@@ -109,7 +161,10 @@ int main(int argc, char** argv) {
                       ->footer("Example:\n  dtx inspect CesiumMan.glb --json");
   inspect->add_option("FILE", inspect_file, "glTF/GLB or OBJ/PLY/OFF/STL")->required();
   inspect->add_flag("--json", inspect_as_json, "machine-readable output");
-  inspect->add_option("--report", report_path, "write a JSON report");
+  inspect->add_option("--report", report_path, "write a JSON report; - for stdout");
+  bool force = false;
+  inspect->add_flag("--force", force, "allow --report to be the input");
+  inspect->add_option("--max-memory", max_memory, "memory budget of the decoded file (default 8G)");
 
   std::string manifest;
   dtx::BatchOptions bo;
@@ -123,7 +178,13 @@ int main(int argc, char** argv) {
   batch->add_flag("--resume", bo.resume, "skip jobs whose output is up to date for the same inputs and options");
   batch->add_option("--shard", shard, "run shard I/N of the jobs, or 'auto' from SLURM_ARRAY_TASK_ID/COUNT or JOB_COMPLETION_INDEX");
   batch->add_option("--shard-count", shard_count_hint, "shard count for --shard auto with JOB_COMPLETION_INDEX (Kubernetes)");
-  batch->add_option("--report", report_path, "write a JSON report of every job");
+  batch->add_option("--report", report_path, "write a JSON report of every job; - for stdout");
+  dtx::ManifestOptions mo;
+  batch->add_option("--output-root", mo.output_root,
+                    "folder every path the manifest writes must be inside (default: the manifest's folder)");
+  batch->add_flag("--allow-outside", mo.allow_outside, "let the manifest write outside the output root");
+  batch->add_flag("--force", mo.force, "allow outputs that are inputs or outputs of other jobs");
+  batch->add_option("--max-memory", max_memory, "memory budget of each job (default 8G)");
 
   dtx::PreviewSettings ps;
   std::string frames_list, size;
@@ -135,7 +196,8 @@ int main(int argc, char** argv) {
   preview->add_option("--frames", frames_list, "comma-separated frame indices (default: up to 12 spread evenly)");
   preview->add_option("--size", size, "panel size WxH (default 320x240)");
   preview->add_option("--animation", ps.animation, "clip by name or index (default: first)");
-  preview->add_option("--report", report_path, "write a JSON report");
+  preview->add_option("--report", report_path, "write a JSON report; - for stdout");
+  preview->add_flag("--force", force, "allow -o or --report to be an input");
 
   try {
     app.parse(argc, argv);
@@ -150,9 +212,15 @@ int main(int argc, char** argv) {
   std::string command = app.get_subcommands().front()->get_name();
   dtx::RunReport report;
   try {
+    for (const std::string* p : {&report_path, &inspect_file, &manifest, &ps.file, &ps.source, &ps.output})
+      dtx::check_path_characters(*p, command);
+    rs.max_memory = parse_bytes(max_memory);
     if (*inspect) {
+      refuse_overwrite("--report", report_target(report_path), {inspect_file}, force || report_path == "-");
+      dtx::ReadOptions ro;
+      if (rs.max_memory > 0) ro.max_memory = rs.max_memory;
       const auto t0 = std::chrono::steady_clock::now();
-      const dtx::Asset asset = dtx::read_asset(inspect_file, diag);
+      const dtx::Asset asset = dtx::read_asset(inspect_file, diag, ro);
       report.time("read", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
       if (inspect_as_json)
         std::cout << dtx::cli::inspect_json(asset).dump(2) << "\n";
@@ -162,10 +230,15 @@ int main(int argc, char** argv) {
       report.counts["meshes"] = static_cast<double>(asset.meshes.size());
       report.counts["animations"] = static_cast<double>(asset.animations.size());
     } else if (*retarget) {
+      dtx::validate(rs);
+      dtx::check_paths(rs, report_path);  // before any work: inputs, outputs, writable folders
       report = dtx::retarget(rs, diag);
     } else if (*correspond) {
+      dtx::check_paths(cs, report_path);
       report = dtx::correspond(cs, diag);
     } else if (*preview) {
+      refuse_overwrite("-o", ps.output, {ps.file, ps.source}, force);
+      if (report_path != "-") refuse_overwrite("--report", report_path, {ps.file, ps.source, ps.output}, force);
       if (!frames_list.empty()) {
         std::stringstream ss(frames_list);
         std::string item;
@@ -181,8 +254,11 @@ int main(int argc, char** argv) {
       report = dtx::preview(ps, diag);
     } else if (*batch) {
       if (!shard.empty()) dtx::parse_shard(shard, shard_count_hint, bo);
-      bo.report = report_path;
-      const auto jobs = dtx::read_manifest(manifest);
+      bo.report = report_target(report_path);
+      if (!report_path.empty() && report_path != "-") dtx::check_writable(report_path);
+      auto jobs = dtx::read_manifest(manifest, mo);
+      for (auto& j : jobs)
+        if (rs.max_memory > 0) j.settings.max_memory = rs.max_memory;
       const auto results = dtx::run_batch(manifest, jobs, bo, diag);
       progress.finish();
       int failed = 0, done = 0, skipped = 0;
@@ -199,7 +275,7 @@ int main(int argc, char** argv) {
     }
     progress.finish();
     report.warnings = diag.warnings();
-    if (!report_path.empty()) dtx::write_report(report_path, command, report, "ok");
+    if (!report_path.empty()) dtx::write_report(report_target(report_path), command, report, "ok");
     return 0;
   } catch (const dtx::Error& e) {
     progress.finish();
@@ -207,11 +283,20 @@ int main(int argc, char** argv) {
     if (!report_path.empty() && command != "batch") {
       report.warnings = diag.warnings();
       try {
-        dtx::write_report(report_path, command, report, dtx::error_kind_name(e.kind()), e.what());
+        dtx::write_report(report_target(report_path), command, report, dtx::error_kind_name(e.kind()), e.what());
       } catch (const std::exception&) {
       }
     }
     return static_cast<int>(e.kind());
+  } catch (const std::bad_alloc&) {
+    // Out of memory is a resource error, never "internal": name the inputs and the amount.
+    progress.finish();
+    std::string inputs = *inspect ? inspect_file : *retarget ? rs.source + " onto " + rs.target
+                         : *correspond ? cs.source + " onto " + cs.target : *batch ? manifest : ps.file;
+    std::fprintf(stderr, "error: %s: out of memory (dtx %s had reached %ld MiB); give it more memory, "
+                 "or lower --max-memory so the budget refuses such inputs before allocating\n",
+                 inputs.c_str(), command.c_str(), peak_rss_mib());
+    return static_cast<int>(dtx::ErrorKind::Resource);
   } catch (const std::exception& e) {
     progress.finish();
     std::fprintf(stderr, "error: internal: %s\n", e.what());

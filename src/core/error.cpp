@@ -11,6 +11,7 @@ const char* error_kind_name(ErrorKind kind) noexcept {
     case ErrorKind::Solver: return "solver";
     case ErrorKind::Write: return "write";
     case ErrorKind::Interrupted: return "interrupted";
+    case ErrorKind::Resource: return "resource";
   }
   return "unknown";
 }

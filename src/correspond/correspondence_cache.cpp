@@ -1,3 +1,4 @@
+#include "core/json_unique.h"
 #include "dtx/correspondence_cache.h"
 
 #include <bit>
@@ -153,7 +154,7 @@ CorrespondResult read_correspondence_unchecked(const std::string& path, Correspo
   if (hash_bytes(header) != header_hash) throw InputError(path + ": corrupted correspondence file (header checksum mismatch)");
   json h;
   try {
-    h = json::parse(header);
+    h = detail::parse_json_unique(header, path);
   } catch (const json::exception& e) {
     throw InputError(path + ": corrupted correspondence header: " + e.what());
   }

@@ -1,3 +1,4 @@
+#include "core/json_unique.h"
 #include "dtx/markers.h"
 
 #include <algorithm>
@@ -47,7 +48,7 @@ MarkerPoint parse_point(const nlohmann::json& j, const std::string& where) {
 MarkerFile parse_json(std::string_view text, const std::string& name) {
   nlohmann::json doc;
   try {
-    doc = nlohmann::json::parse(text.begin(), text.end());
+    doc = detail::parse_json_unique(text, name);
   } catch (const nlohmann::json::exception& e) {
     throw InputError(name + ": malformed JSON: " + e.what());
   }

@@ -7,6 +7,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/json_unique.h"
 #include "dtx/error.h"
 
 namespace dtx {
@@ -286,7 +287,7 @@ LoadedGltf load_gltf(const std::string& path, Diagnostics& diag, const ReadOptio
   check_json_depth(path, parts.json);
   json root;
   try {
-    root = json::parse(parts.json);
+    root = detail::parse_json_unique(parts.json, path);
   } catch (const json::exception& e) {
     throw InputError(path + ": invalid JSON: " + e.what());
   }

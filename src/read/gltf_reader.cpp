@@ -1,4 +1,5 @@
 #include "read/gltf_reader.h"
+#include "read/memory_budget.h"
 
 #include <algorithm>
 #include <array>
@@ -54,7 +55,9 @@ class GltfConverter {
     const tinygltf::Primitive& src = model_.meshes[std::size_t(m)].primitives[std::size_t(p)];
     const std::string what = mesh_label(m) + " primitive " + std::to_string(p);
     Primitive prim;
-    prim.mode = src.mode < 0 ? TINYGLTF_MODE_TRIANGLES : src.mode;
+    // tinygltf stores an absent mode as TRIANGLES; a negative one was written.
+    if (src.mode < 0) fail(what, "primitive mode " + std::to_string(src.mode) + " is not a glTF mode (0..6)");
+    prim.mode = src.mode;
     prim.material = src.material;
     prim.draco = draco;
     if (prim.material >= int(model_.materials.size()))
@@ -77,7 +80,7 @@ class GltfConverter {
       if (d.count != nv)
         fail(what, "attribute " + name + " has " + std::to_string(d.count) + " elements, POSITION has " +
                        std::to_string(nv));
-      if (name == "NORMAL") prim.normal = as_matrix(d);
+      if (name == "NORMAL") prim.normal = as_matrix(d), require_finite(prim.normal, what, "NORMAL");
       if (name == "TANGENT") prim.tangent = as_matrix(d);
     }
     skin_attributes(src, what, nv, prim);
@@ -279,10 +282,22 @@ class GltfConverter {
                                                 std::to_string(i) + ")");
         asset.nodes[std::size_t(c)].parent = int(i);
       }
-    for (std::size_t i = 0; i < n; ++i) {  // with single parents, a cycle shows as a walk longer than n
-      std::size_t steps = 0;
-      for (int p = asset.nodes[i].parent; p >= 0; p = asset.nodes[std::size_t(p)].parent)
-        if (++steps > n) fail("node " + std::to_string(i), "is part of a cycle in the node hierarchy");
+    // With single parents, a cycle is a parent walk that comes back to itself.
+    // Each node is walked once (state: 0 unseen, 1 on the current walk, 2
+    // known to reach a root), so deep chains cost O(n), not O(n * depth).
+    std::vector<unsigned char> state(n, 0);
+    std::vector<std::size_t> walk;
+    for (std::size_t i = 0; i < n; ++i) {
+      walk.clear();
+      int p = int(i);
+      while (p >= 0 && state[std::size_t(p)] == 0) {
+        state[std::size_t(p)] = 1;
+        walk.push_back(std::size_t(p));
+        p = asset.nodes[std::size_t(p)].parent;
+      }
+      if (p >= 0 && state[std::size_t(p)] == 1)
+        fail("node " + std::to_string(p), "is part of a cycle in the node hierarchy");
+      for (std::size_t w : walk) state[w] = 2;
     }
     int scene = model_.defaultScene;
     if (scene >= int(model_.scenes.size())) fail("scene", "default scene " + std::to_string(scene) + " does not exist");
@@ -451,6 +466,7 @@ Asset read_gltf(const std::string& path, const std::string& ext, Diagnostics& di
   asset.path = path;
   asset.format = ext;
   asset.extensions_used = model.extensionsUsed;
+  check_memory_budget(model, path, options);
   decompress_draco(model, loaded.draco, path, diag, options);
 
   std::set<std::pair<int, int>> draco;

@@ -251,7 +251,9 @@ TriMesh parse_off(const std::string& path, Diagnostics& diag, const ReadOptions&
     if (t.size() < 3) bad("vertex " + std::to_string(v) + " has fewer than 3 coordinates");
     for (int k = 0; k < 3; ++k) {
       double x = 0.0;
-      auto [p, ec] = std::from_chars(t[std::size_t(k)].data(), t[std::size_t(k)].data() + t[std::size_t(k)].size(), x);
+      const std::string& w = t[std::size_t(k)];
+      auto [p, ec] = std::from_chars(w.data(), w.data() + w.size(), x);
+      if (ec == std::errc() && p != w.data() + w.size()) ec = std::errc::invalid_argument;  // `1.5,75`
       if (ec != std::errc() || !std::isfinite(x))
         bad("vertex " + std::to_string(v) + " has a " + (ec == std::errc() ? "non-finite" : "malformed") +
             " coordinate");
@@ -290,7 +292,7 @@ TriMesh parse_off(const std::string& path, Diagnostics& diag, const ReadOptions&
 
 // OpenMesh's PLY header parser loops forever on some malformed headers
 // (an unknown keyword, for one); dtx checks the header grammar first.
-void check_ply(const std::string& path, const ReadOptions& options) {
+std::string check_ply(const std::string& path, const ReadOptions& options) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(path + ": cannot open file");
   static const std::set<std::string> scalar = {"char",  "uchar", "short",  "ushort", "int",    "uint",
@@ -373,6 +375,165 @@ void check_ply(const std::string& path, const ReadOptions& options) {
       throw InputError(path + ": PLY header promises at least " + std::to_string(needed) + " bytes of data, the file has " +
                        std::to_string(rest));
   }
+  return format;
+}
+
+// ASCII PLY, parsed here: OpenMesh's ASCII reader reads a word that is not a
+// number (`nan`, `abc`) as an uninitialised count and then allocates without
+// bound. The header was checked by check_ply; every body word is checked
+// against its property's type, and element instances are read as a stream of
+// words (the format does not require one per line).
+TriMesh parse_ply_ascii(const std::string& path, Diagnostics& diag, const ReadOptions& options) {
+  const std::string text = [&] {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw InputError(path + ": cannot open file");
+    std::ostringstream s;
+    s << in.rdbuf();
+    return s.str();
+  }();
+  struct Property {
+    std::string name, type, count_type;  // count_type set for lists
+  };
+  struct Element {
+    std::string name;
+    std::uint64_t count = 0;
+    std::vector<Property> props;
+  };
+  std::vector<Element> elements;
+  std::size_t pos = 0;
+  long line_no = 0;
+  // header (grammar already checked)
+  while (pos < text.size()) {
+    std::size_t eol = text.find('\n', pos);
+    if (eol == std::string::npos) eol = text.size();
+    ++line_no;
+    const std::vector<std::string> t = tokens(text.substr(pos, eol - pos));
+    pos = eol + 1;
+    if (t.empty()) continue;
+    if (t[0] == "end_header") break;
+    if (t[0] == "element") {
+      Element e;
+      e.name = t[1];
+      parse_count(t[2], e.count);
+      elements.push_back(std::move(e));
+    } else if (t[0] == "property") {
+      if (t[1] == "list")
+        elements.back().props.push_back({t[4], t[3], t[2]});
+      else
+        elements.back().props.push_back({t[2], t[1], ""});
+    }
+  }
+  auto is_float = [](const std::string& type) {
+    return type == "float" || type == "double" || type == "float32" || type == "float64";
+  };
+  auto bad = [&](const std::string& why) {
+    throw InputError(path + ": line " + std::to_string(line_no) + ": " + why);
+  };
+  // next body word
+  auto word = [&](std::string_view& w) {
+    for (;;) {
+      while (pos < text.size() && (text[pos] == ' ' || text[pos] == '\t' || text[pos] == '\r' || text[pos] == '\n')) {
+        if (text[pos] == '\n') ++line_no;
+        ++pos;
+      }
+      if (pos >= text.size()) return false;
+      const std::size_t b = pos;
+      while (pos < text.size() && !std::isspace(static_cast<unsigned char>(text[pos]))) ++pos;
+      w = std::string_view(text).substr(b, pos - b);
+      return true;
+    }
+  };
+  auto number = [&](const std::string& type, const std::string& what) -> double {
+    std::string_view w;
+    if (!word(w)) throw InputError(path + ": file ends inside " + what);
+    if (is_float(type)) {
+      double x = 0.0;
+      auto [p, ec] = std::from_chars(w.data(), w.data() + w.size(), x);
+      if (ec != std::errc() || p != w.data() + w.size()) bad(what + ": '" + std::string(w.substr(0, 32)) + "' is not a number");
+      if (!std::isfinite(x)) bad(what + " is not finite");
+      return x;
+    }
+    long long v = 0;
+    auto [p, ec] = std::from_chars(w.data(), w.data() + w.size(), v);
+    if (ec != std::errc() || p != w.data() + w.size())
+      bad(what + ": '" + std::string(w.substr(0, 32)) + "' is not an integer (" + type + ")");
+    if (type.find('u') == 0 && v < 0) bad(what + " is negative (" + type + ")");
+    return double(v);
+  };
+  std::vector<double> points;
+  std::vector<int> tris;
+  std::vector<long long> poly;
+  std::uint64_t nv = 0;
+  bool have_vertices = false;
+  long short_faces = 0;
+  for (const Element& e : elements) {
+    const bool vertex = e.name == "vertex", face = e.name == "face";
+    int ix = -1, iy = -1, iz = -1, iface = -1;
+    for (std::size_t k = 0; k < e.props.size(); ++k) {
+      const Property& pr = e.props[k];
+      if (vertex && pr.count_type.empty()) {
+        if (pr.name == "x") ix = int(k);
+        if (pr.name == "y") iy = int(k);
+        if (pr.name == "z") iz = int(k);
+      }
+      if (face && !pr.count_type.empty() && (pr.name == "vertex_indices" || pr.name == "vertex_index")) iface = int(k);
+    }
+    if (vertex) {
+      if (ix < 0 || iy < 0 || iz < 0) throw InputError(path + ": PLY vertex element lacks x, y or z");
+      nv = e.count;
+      have_vertices = true;
+      points.reserve(std::size_t(std::min<std::uint64_t>(nv, 1u << 24)) * 3);
+    }
+    if (face && iface < 0) throw InputError(path + ": PLY face element lacks a vertex_indices list");
+    if (face && !have_vertices) throw InputError(path + ": PLY faces come before the vertices");
+    for (std::uint64_t i = 0; i < e.count; ++i) {
+      double xyz[3] = {0, 0, 0};
+      for (std::size_t k = 0; k < e.props.size(); ++k) {
+        const Property& pr = e.props[k];
+        const std::string what = e.name.substr(0, 32) + " " + std::to_string(i) + " " + pr.name.substr(0, 32);
+        if (pr.count_type.empty()) {
+          const double x = number(pr.type, what);
+          if (int(k) == ix) xyz[0] = x;
+          if (int(k) == iy) xyz[1] = x;
+          if (int(k) == iz) xyz[2] = x;
+          continue;
+        }
+        const double n = number(pr.count_type, what + " count");
+        if (n < 0 || n > double(text.size())) bad(what + ": list count " + std::to_string((long long)n) + " is impossible");
+        if (int(k) == iface) poly.clear();
+        for (long long j = 0; j < (long long)n; ++j) {
+          const double v = number(pr.type, what);
+          if (int(k) != iface) continue;
+          if (is_float(pr.type) || v < 0 || v >= double(nv))
+            bad("face " + std::to_string(i) + " references vertex " + std::to_string((long long)v) + " (" +
+                std::to_string(nv) + " vertices)");
+          poly.push_back((long long)v);
+        }
+      }
+      if (vertex) points.insert(points.end(), xyz, xyz + 3);
+      if (face) {
+        if (poly.size() < 3) {
+          ++short_faces;
+          continue;
+        }
+        for (std::size_t k = 1; k + 1 < poly.size(); ++k)
+          tris.insert(tris.end(), {int(poly[0]), int(poly[k]), int(poly[k + 1])});
+        if (tris.size() / 3 > options.max_elements)
+          throw InputError(path + ": triangle count exceeds the limit of " + std::to_string(options.max_elements));
+      }
+    }
+  }
+  std::string_view rest;
+  if (word(rest)) diag.warn(path + ": data after the last PLY element ignored");
+  const std::size_t nf3 = tris.size() / 3;
+  if (nf3 == 0) throw InputError(path + ": mesh has no triangles (" + std::to_string(nv) + " vertices)");
+  if (short_faces > 0)
+    diag.warn(path + ": skipped " + std::to_string(short_faces) + " face(s) with fewer than 3 vertices");
+  TriMesh mesh;
+  mesh.V = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>>(points.data(),
+                                                                                    Eigen::Index(nv), 3);
+  mesh.F = Eigen::Map<const Eigen::Matrix<int, Eigen::Dynamic, 3, Eigen::RowMajor>>(tris.data(), Eigen::Index(nf3), 3);
+  return mesh;
 }
 
 // Binary STL: 80-byte header, triangle count, 50 bytes per triangle. OpenMesh
@@ -412,8 +573,16 @@ TriMesh parse_obj(const std::string& path, Diagnostics& diag, const ReadOptions&
   long line_no = 0, short_faces = 0;
   const char* p = text.data();
   const char* const end = p + text.size();
+  if (text.size() >= 3 && std::memcmp(p, "\xEF\xBB\xBF", 3) == 0) p += 3;  // UTF-8 byte order mark
   auto skip_blank = [](const char*& q, const char* e) {
     while (q < e && (*q == ' ' || *q == '\t' || *q == '\r')) ++q;
+  };
+  // A number ends at a blank, the end of the line or a comment: `1.5,75` is junk, not 1.5.
+  auto ends_word = [](const char* q, const char* e) {
+    return q >= e || *q == ' ' || *q == '\t' || *q == '\r' || *q == '#';
+  };
+  auto junk = [&](const char* what) {
+    throw InputError(path + ": line " + std::to_string(line_no) + ": " + what);
   };
   while (p < end) {
     ++line_no;
@@ -427,11 +596,21 @@ TriMesh parse_obj(const std::string& path, Diagnostics& diag, const ReadOptions&
         skip_blank(q, eol);
         double x = 0.0;
         auto [next, ec] = std::from_chars(q, eol, x);
-        if (ec != std::errc() || !std::isfinite(x))
+        if (ec != std::errc() || !std::isfinite(x) || !ends_word(next, eol))
           throw InputError(path + ": line " + std::to_string(line_no) + ": vertex " +
                            std::to_string(points.size() / 3) + " has a " +
-                           (ec == std::errc() ? "non-finite" : "malformed") + " coordinate");
+                           (ec == std::errc() && ends_word(next, eol) ? "non-finite" : "malformed") + " coordinate");
         points.push_back(x);
+        q = next;
+      }
+      // Optional w or vertex colours: numbers too, nothing else.
+      for (int extra = 0;; ++extra) {
+        skip_blank(q, eol);
+        if (q >= eol || *q == '#') break;
+        double x = 0.0;
+        auto [next, ec] = std::from_chars(q, eol, x);
+        if (ec != std::errc() || !ends_word(next, eol) || extra >= 4)
+          junk(("vertex " + std::to_string(points.size() / 3 - 1) + " is followed by junk").c_str());
         q = next;
       }
       if (points.size() / 3 > options.max_elements)
@@ -442,11 +621,22 @@ TriMesh parse_obj(const std::string& path, Diagnostics& diag, const ReadOptions&
       poly.clear();
       for (;;) {
         skip_blank(q, eol);
-        if (q >= eol) break;
+        if (q >= eol || *q == '#') break;
         long idx = 0;
         auto [next, ec] = std::from_chars(q, eol, idx);
         if (ec != std::errc())
           throw InputError(path + ": line " + std::to_string(line_no) + ": malformed face");
+        // v, v/vt, v//vn or v/vt/vn, each an integer
+        const char* r = next;
+        for (int slash = 0; slash < 2 && r < eol && *r == '/'; ++slash) {
+          ++r;
+          if (slash == 0 && r < eol && *r == '/') continue;
+          long ignored = 0;
+          auto [after, ec2] = std::from_chars(r, eol, ignored);
+          if (ec2 != std::errc()) junk("malformed face (texture or normal index)");
+          r = after;
+        }
+        if (!ends_word(r, eol)) junk("malformed face (junk after a vertex index)");
         const long nv = long(points.size() / 3);
         const long v = idx > 0 ? idx - 1 : nv + idx;  // negative: relative to the last vertex
         if (idx == 0 || v < 0 || v >= nv)
@@ -454,8 +644,7 @@ TriMesh parse_obj(const std::string& path, Diagnostics& diag, const ReadOptions&
                            std::to_string(idx) + " but only " + std::to_string(nv) +
                            " vertices are defined before it");
         poly.push_back(v);
-        q = next;
-        while (q < eol && *q != ' ' && *q != '\t' && *q != '\r') ++q;  // skip /vt/vn
+        q = r;
       }
       if (poly.size() < 3) {
         ++short_faces;
@@ -507,7 +696,7 @@ TriMesh read_static_mesh(const std::string& path, const std::string& ext, Diagno
 
   if (ext == "obj") return parse_obj(path, diag, options);
   if (ext == "off") return parse_off(path, diag, options);
-  if (ext == "ply") check_ply(path, options);
+  if (ext == "ply" && check_ply(path, options) == "ascii") return parse_ply_ascii(path, diag, options);
   if (ext == "stl") check_stl(path, options);
 
   ListImporter importer;

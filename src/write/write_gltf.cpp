@@ -20,6 +20,7 @@
 #include "write/accessor_io.h"
 #include "write/basis.h"
 #include "write/buffer_builder.h"
+#include "write/check_finite.h"
 #include "write/morph_normals.h"
 
 namespace dtx {
@@ -968,6 +969,7 @@ std::size_t output_size(tinygltf::Model& model, bool binary) {
 std::string gltf_bytes(const Asset& target, const SceneMesh& target_mesh, const OutputContent& content,
                        const WriteOptions& options, bool binary, Diagnostics& diag, WriteStats* stats) {
   Built b = build(target, target_mesh, content, options, diag, true);
+  check_output_finite(b.model, target.path.empty() ? std::string("gltf_bytes") : target.path);
   std::string bytes = serialize(b.model, binary, "");
   b.stats.bytes = bytes.size();
   if (stats) *stats = b.stats;
@@ -981,6 +983,7 @@ WriteStats write_gltf(const std::string& path, const Asset& target, const SceneM
     throw UsageError(path + ": the output must end in .glb or .gltf");
   const bool binary = ext == ".glb";
   Built b = build(target, target_mesh, content, options, diag, true);
+  check_output_finite(b.model, path);
   if (options.mode == WriteOptions::Mode::Frames && options.max_error > 0) {
     WriteOptions full = options;
     full.max_error = 0;
@@ -1004,14 +1007,7 @@ WriteStats write_gltf(const std::string& path, const Asset& target, const SceneM
     AtomicFile bin(bin_path), gltf(path);
     write_bytes(bin.temp_path(), std::string(reinterpret_cast<const char*>(data.data()), data.size()));
     write_bytes(gltf.temp_path(), json);
-    bin.commit();
-    try {
-      gltf.commit();
-    } catch (...) {
-      std::error_code ec;
-      fs::remove(bin_path, ec);
-      throw;
-    }
+    commit_together({&bin, &gltf});  // a failed .gltf puts the previous .bin back
     b.stats.bytes = json.size() + data.size();
   }
   return b.stats;

@@ -1,0 +1,19 @@
+#pragma once
+// Internal: the last check before a glTF leaves dtx.
+
+#include <string>
+
+#include "read/tinygltf.h"
+
+namespace dtx {
+
+//! Refuses a model holding a value a glTF reader cannot take: every float of
+//! every float accessor (sparse values included), every accessor min/max,
+//! every node translation/rotation/scale/matrix and every mesh weight must be
+//! finite and within float range (|x| <= FLT_MAX). Finite inputs can overflow
+//! in float on the way (scales of 1e20 nested, translations of 3e38), which
+//! would otherwise write Inf morph deltas and `null` bounds with exit 0.
+//! \throw InputError naming `path`, the accessor or node and the value
+void check_output_finite(const tinygltf::Model& model, const std::string& path);
+
+}  // namespace dtx

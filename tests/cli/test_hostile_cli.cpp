@@ -1,0 +1,158 @@
+// Issue 13 through the command line: outputs that are inputs, --report - and
+// non-regular report paths, read-only folders, option combinations that
+// wrote nothing, the memory budget's exit code, overflowing outputs.
+#include <catch2/catch.hpp>
+
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+
+#include "common/run_command.h"
+#include "dtx/atomic_file.h"
+
+namespace fs = std::filesystem;
+using Catch::Matchers::Contains;
+using dtx::test::dtx_exe;
+using dtx::test::quote;
+using dtx::test::run;
+using nlohmann::json;
+
+namespace {
+const std::string kSamples = std::string(DTX_SOURCE_DIR) + "/samples/";
+const std::string kSource = kSamples + "source.gltf", kTarget = kSamples + "target.gltf";
+
+std::string retarget(const std::string& args) { return dtx_exe() + " -q retarget " + args; }
+}  // namespace
+
+TEST_CASE("hostile CLI: an output that is an input, its buffer or another output is refused unless --force",
+          "[cli][hostile]") {
+  const fs::path d = dtx::test::fresh_dir("hostile-cli-self");
+  fs::copy_file(kTarget, d / "t.gltf");
+  const std::string before = dtx::test::slurp((d / "t.gltf").string());
+  // -o equal to TARGET (through a symlinked folder)
+  fs::create_directory_symlink(d, d / "alias");
+  auto r = run(retarget(quote(kSource) + " " + quote((d / "t.gltf").string()) + " -o " + quote((d / "alias" / "t.gltf").string())));
+  CHECK(r.code == 2);
+  CHECK_THAT(r.err, Contains("is the input TARGET") && Contains("--force"));
+  CHECK(dtx::test::slurp((d / "t.gltf").string()) == before);
+  // a .gltf with an external buffer; another .gltf output would write that buffer
+  r = run(retarget(quote(kSource) + " " + quote(kTarget) + " -o " + quote((d / "ext.gltf").string())));
+  REQUIRE(r.code == 0);
+  REQUIRE(fs::exists(d / "ext.bin"));
+  fs::copy_file(d / "ext.gltf", d / "ref.gltf");  // refers to ext.bin
+  fs::rename(d / "ext.gltf", d / "moved.gltf");
+  const std::string bin = dtx::test::slurp((d / "ext.bin").string());
+  r = run(retarget(quote(kSource) + " " + quote((d / "ref.gltf").string()) + " -o " + quote((d / "ext.gltf").string())));
+  CHECK(r.code == 2);
+  CHECK_THAT(r.err, Contains("ext.bin") && Contains("buffer"));
+  CHECK(dtx::test::slurp((d / "ext.bin").string()) == bin);
+  // --report equal to -o
+  r = run(retarget(quote(kSource) + " " + quote(kTarget) + " -o " + quote((d / "o.glb").string()) + " --report " +
+                   quote((d / "o.glb").string())));
+  CHECK(r.code == 2);
+  CHECK_THAT(r.err, Contains("--report"));
+  CHECK(!fs::exists(d / "o.glb"));
+  // correspond: --fitted equal to -o; preview -o equal to its input; inspect --report equal to its file
+  r = run(dtx_exe() + " correspond " + quote(kSource) + " " + quote(kTarget) + " --markers " + quote(kSamples + "markers.json") +
+          " -o " + quote((d / "c.obj").string()) + " --fitted " + quote((d / "c.obj").string()));
+  CHECK(r.code == 2);
+  fs::copy_file(kSource, d / "s.gltf");
+  r = run(dtx_exe() + " preview " + quote((d / "s.gltf").string()) + " -o " + quote((d / "s.gltf").string()));
+  CHECK(r.code == 2);
+  r = run(dtx_exe() + " inspect " + quote((d / "s.gltf").string()) + " --report " + quote((d / "s.gltf").string()));
+  CHECK(r.code == 2);
+  CHECK(dtx::test::slurp((d / "s.gltf").string()) == dtx::test::slurp(kSource));
+  // --force: the user asked for it
+  r = run(retarget(quote(kSource) + " " + quote((d / "t.gltf").string()) + " -o " + quote((d / "t.gltf").string()) + " --force"));
+  CHECK(r.code == 0);
+}
+
+TEST_CASE("hostile CLI: --report - is stdout; a symlinked or device report path is written, never replaced",
+          "[cli][hostile]") {
+  const fs::path d = dtx::test::fresh_dir("hostile-cli-report");
+  auto r = run("cd " + quote(d.string()) + " && " + dtx_exe() + " inspect " + quote(kTarget) + " --report -");
+  REQUIRE(r.code == 0);
+  CHECK(!fs::exists(d / "-"));
+  CHECK_THAT(r.out, Contains("\"command\": \"inspect\""));
+  fs::create_symlink("/dev/null", d / "null.json");
+  r = run(dtx_exe() + " inspect " + quote(kTarget) + " --report " + quote((d / "null.json").string()));
+  CHECK(r.code == 0);
+  CHECK(fs::is_symlink(fs::symlink_status(d / "null.json")));
+  CHECK(fs::is_character_file("/dev/null"));
+  // /dev/stdout into a pipe: the report arrives on stdout
+  r = run(dtx_exe() + " inspect " + quote(kTarget) + " --report /dev/stdout");
+  CHECK(r.code == 0);
+  CHECK_THAT(r.out, Contains("\"status\": \"ok\""));
+}
+
+TEST_CASE("hostile CLI: a read-only output folder is refused before the work, naming the path and the reason",
+          "[cli][hostile]") {
+  if (::geteuid() == 0) return;  // root writes into read-only folders
+  const fs::path d = dtx::test::fresh_dir("hostile-cli-ro");
+  fs::create_directories(d / "ro");
+  fs::permissions(d / "ro", fs::perms::owner_read | fs::perms::owner_exec);
+  const auto r = run(retarget(quote(kSource) + " " + quote(kTarget) + " -o " + quote((d / "ro" / "out.glb").string())));
+  fs::permissions(d / "ro", fs::perms::owner_all);
+  CHECK(r.code == 7);
+  CHECK_THAT(r.err, Contains("ro/out.glb") && Contains("Permission denied"));
+  CHECK_THAT(r.err, !Contains(".tmp-"));
+}
+
+TEST_CASE("hostile CLI: --fitted needs --markers and an .obj name", "[cli][hostile]") {
+  const fs::path d = dtx::test::fresh_dir("hostile-cli-fitted");
+  auto r = run(retarget(quote(kSource) + " " + quote(kTarget) + " -o " + quote((d / "o.glb").string()) +
+                        " --correspondence c.dtxcorr --fitted " + quote((d / "f.obj").string())));
+  CHECK(r.code == 2);
+  CHECK_THAT(r.err, Contains("--fitted") && Contains("--correspondence"));
+  r = run(retarget(quote(kSource) + " " + quote(kTarget) + " -o " + quote((d / "o.glb").string()) + " --markers " +
+                   quote(kSamples + "markers.json") + " --fitted " + quote(kSamples + "markers.json")));
+  CHECK(r.code == 2);
+  CHECK_THAT(r.err, Contains(".obj"));
+  CHECK(!fs::exists(d / "o.glb"));
+}
+
+TEST_CASE("hostile CLI: the memory budget refuses before allocating, exit 10 naming the input and the amount",
+          "[cli][hostile][memory]") {
+  const fs::path d = dtx::test::fresh_dir("hostile-cli-memory");
+  auto r = run(retarget(quote(kSource) + " " + quote(kTarget) + " -o " + quote((d / "o.glb").string()) + " --max-memory 64K"));
+  CHECK(r.code == 10);
+  CHECK_THAT(r.err, Contains("source.gltf") && Contains("memory budget") && Contains("64 KiB"));
+  CHECK(!fs::exists(d / "o.glb"));
+  // frames: --fps 100000 on a clip of seconds is millions of frames, capped from the memory they need
+  r = run(retarget(quote(kSource) + " " + quote(kTarget) + " -o " + quote((d / "o.glb").string()) + " --fps 100000"));
+  CHECK(r.code == 10);
+  CHECK_THAT(r.err, Contains("frames") && Contains("--max-memory") && Contains("frames fit"));
+  r = run(dtx_exe() + " inspect " + quote(kTarget) + " --max-memory 1K");
+  CHECK(r.code == 10);
+  r = run(retarget(quote(kSource) + " " + quote(kTarget) + " -o " + quote((d / "o.glb").string()) + " --max-memory lots"));
+  CHECK(r.code == 2);
+}
+
+#if !defined(__SANITIZE_ADDRESS__)
+TEST_CASE("hostile CLI: running out of memory is a resource error (exit 10), never internal", "[cli][hostile][memory]") {
+  const fs::path d = dtx::test::fresh_dir("hostile-cli-oom");
+  // 1.5 GB of address space; 20 000 frames of the sample need more, under a budget raised out of the way.
+  const auto r = run("ulimit -v 1500000; " + retarget(quote(kSource) + " " + quote(kTarget) + " -o " +
+                                                     quote((d / "o.glb").string()) + " --fps 5000 --max-memory 1T"));
+  INFO(r.err);
+  CHECK(r.code == 10);
+  CHECK_THAT(r.err, Contains("out of memory") && Contains("source.gltf") && Contains("MiB"));
+  CHECK(!fs::exists(d / "o.glb"));
+}
+#endif
+
+TEST_CASE("hostile CLI: a node translation of 1e39 (finite double, no float) is refused, nothing written",
+          "[cli][hostile]") {
+  const fs::path d = dtx::test::fresh_dir("hostile-cli-overflow");
+  json t = json::parse(dtx::read_file(kTarget));
+  t["nodes"][0]["translation"] = {1e39, 0, 0};
+  std::ofstream(d / "far.gltf") << t.dump();
+  const auto r = run(retarget(quote(kSource) + " " + quote((d / "far.gltf").string()) + " -o " + quote((d / "o.glb").string())));
+  CHECK(r.code == 3);
+  CHECK_THAT(r.err, Contains("32-bit float"));
+  CHECK(!fs::exists(d / "o.glb"));
+}

@@ -1,0 +1,60 @@
+// The last check before a glTF leaves dtx: every value finite and a float.
+#include <catch2/catch.hpp>
+
+#include <cstring>
+#include <limits>
+
+#include "dtx/error.h"
+#include "write/check_finite.h"
+
+namespace {
+
+tinygltf::Model one_accessor(const std::vector<float>& values) {
+  tinygltf::Model m;
+  tinygltf::Buffer b;
+  b.data.resize(values.size() * 4);
+  std::memcpy(b.data.data(), values.data(), b.data.size());
+  m.buffers.push_back(b);
+  tinygltf::BufferView v;
+  v.buffer = 0;
+  v.byteLength = b.data.size();
+  m.bufferViews.push_back(v);
+  tinygltf::Accessor a;
+  a.bufferView = 0;
+  a.componentType = TINYGLTF_COMPONENT_TYPE_FLOAT;
+  a.type = TINYGLTF_TYPE_VEC3;
+  a.count = values.size() / 3;
+  a.name = "deltas";
+  m.accessors.push_back(a);
+  return m;
+}
+
+}  // namespace
+
+TEST_CASE("check_output_finite: Inf or NaN anywhere in the output is refused, finite floats pass", "[write][hostile]") {
+  const float inf = std::numeric_limits<float>::infinity(), nan = std::numeric_limits<float>::quiet_NaN();
+  CHECK_NOTHROW(dtx::check_output_finite(one_accessor({0, 1, 2, 3, 4, 3.4e38f}), "o.glb"));
+  CHECK_THROWS_WITH(dtx::check_output_finite(one_accessor({0, 1, 2, 3, inf, 5}), "o.glb"),
+                    Catch::Contains("o.glb: accessor 0 'deltas' element 1") && Catch::Contains("32-bit float"));
+  CHECK_THROWS_AS(dtx::check_output_finite(one_accessor({nan, 1, 2}), "o.glb"), dtx::InputError);
+  // bounds and node transforms are doubles in JSON: they must fit a float too
+  tinygltf::Model m = one_accessor({0, 1, 2});
+  m.accessors[0].maxValues = {1e39, 0, 0};
+  CHECK_THROWS_WITH(dtx::check_output_finite(m, "o.glb"), Catch::Contains("max"));
+  m.accessors[0].maxValues.clear();
+  tinygltf::Node n;
+  n.translation = {3e38, 0, 0};
+  m.nodes.push_back(n);
+  CHECK_NOTHROW(dtx::check_output_finite(m, "o.glb"));
+  m.nodes[0].translation = {1e39, 0, 0};
+  CHECK_THROWS_WITH(dtx::check_output_finite(m, "o.glb"), Catch::Contains("node 0 translation"));
+  // sparse values
+  tinygltf::Model s = one_accessor({0, 1, 2, inf, 0, 0});
+  s.accessors[0].bufferView = -1;
+  s.accessors[0].count = 4;
+  s.accessors[0].sparse.isSparse = true;
+  s.accessors[0].sparse.count = 1;
+  s.accessors[0].sparse.values.bufferView = 0;
+  s.accessors[0].sparse.values.byteOffset = 12;
+  CHECK_THROWS_WITH(dtx::check_output_finite(s, "o.glb"), Catch::Contains("sparse values"));
+}
