@@ -69,6 +69,8 @@ class OutputTransaction {
 
   //! Captures a file path, or (folder = true) every file inside a folder.
   void capture(const std::string& path, bool folder = false);
+  //! Whether a commit of `path` is deferred to this transaction.
+  bool captures(const std::string& path) const;
 
   //! Activates a transaction on the calling thread for its lifetime.
   class Scope {
@@ -92,7 +94,6 @@ class OutputTransaction {
 
  private:
   friend class AtomicFile;
-  bool captures(const std::string& path) const;
   std::vector<std::pair<std::string, bool>> captured_;
   std::vector<Pending> pending_;
 };

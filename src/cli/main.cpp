@@ -232,7 +232,14 @@ int main(int argc, char** argv) {
     } else if (*retarget) {
       dtx::validate(rs);
       dtx::check_paths(rs, report_path);  // before any work: inputs, outputs, writable folders
-      report = dtx::retarget(rs, diag);
+      // glTF, .bin, fitted and every frame land together when all are written, or not at all.
+      dtx::OutputTransaction tx;
+      for (const dtx::PathRole& o : dtx::job_outputs(rs)) tx.capture(o.path, o.folder);
+      {
+        dtx::OutputTransaction::Scope scope(tx);
+        report = dtx::retarget(rs, diag);
+      }
+      tx.commit();
     } else if (*correspond) {
       dtx::check_paths(cs, report_path);
       report = dtx::correspond(cs, diag);

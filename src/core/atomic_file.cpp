@@ -180,9 +180,17 @@ int remove_stale_temporaries(const std::string& folder) {
 AtomicFile::AtomicFile(std::string path) : path_(std::move(path)), dest_(path_) {
   struct stat st {};
   if (::lstat(path_.c_str(), &st) == 0 && S_ISLNK(st.st_mode)) {
+    if (::stat(path_.c_str(), &st) != 0)
+      throw WriteError(path_ + ": is a symlink to nothing (" + std::strerror(errno) + "); refusing to replace it");
+    if (!S_ISREG(st.st_mode)) {  // e.g. /dev/stdout -> /proc/self/fd/1 -> a pipe: no path to resolve to
+      if (S_ISDIR(st.st_mode)) throw WriteError(path_ + ": is a folder");
+      direct_ = true;
+      temp_ = dest_;
+      return;
+    }
     std::error_code ec;
     const fs::path target = fs::canonical(path_, ec);
-    if (ec) throw WriteError(path_ + ": is a symlink to nothing (" + ec.message() + "); refusing to replace it");
+    if (ec) throw WriteError(path_ + ": cannot resolve its symlink (" + ec.message() + "); refusing to replace it");
     dest_ = target.string();
   }
   if (::stat(dest_.c_str(), &st) == 0) {

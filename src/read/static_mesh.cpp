@@ -423,6 +423,7 @@ TriMesh parse_ply_ascii(const std::string& path, Diagnostics& diag, const ReadOp
         elements.back().props.push_back({t[2], t[1], ""});
     }
   }
+  ++line_no;  // the body starts on the line after end_header
   auto is_float = [](const std::string& type) {
     return type == "float" || type == "double" || type == "float32" || type == "float64";
   };

@@ -23,7 +23,8 @@ namespace {
 const std::string kSamples = std::string(DTX_SOURCE_DIR) + "/samples/";
 
 json sample_job(const std::string& output) {
-  return {{"source", kSamples + "source.gltf"}, {"target", kSamples + "target.gltf"}, {"output", output}};
+  return {{"source", kSamples + "source.gltf"}, {"target", kSamples + "target.gltf"},
+          {"markers", kSamples + "markers.json"}, {"output", output}};
 }
 
 std::string write_manifest(const fs::path& dir, const json& jobs, const std::string& name = "jobs.json") {

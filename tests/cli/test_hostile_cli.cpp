@@ -25,7 +25,10 @@ namespace {
 const std::string kSamples = std::string(DTX_SOURCE_DIR) + "/samples/";
 const std::string kSource = kSamples + "source.gltf", kTarget = kSamples + "target.gltf";
 
-std::string retarget(const std::string& args) { return dtx_exe() + " -q retarget " + args; }
+// The samples' source and target differ in topology: every retarget takes the markers.
+std::string retarget(const std::string& args) {
+  return dtx_exe() + " -q retarget " + args + " --markers " + quote(kSamples + "markers.json");
+}
 }  // namespace
 
 TEST_CASE("hostile CLI: an output that is an input, its buffer or another output is refused unless --force",
@@ -104,12 +107,12 @@ TEST_CASE("hostile CLI: a read-only output folder is refused before the work, na
 
 TEST_CASE("hostile CLI: --fitted needs --markers and an .obj name", "[cli][hostile]") {
   const fs::path d = dtx::test::fresh_dir("hostile-cli-fitted");
-  auto r = run(retarget(quote(kSource) + " " + quote(kTarget) + " -o " + quote((d / "o.glb").string()) +
-                        " --correspondence c.dtxcorr --fitted " + quote((d / "f.obj").string())));
+  auto r = run(dtx_exe() + " retarget " + quote(kSource) + " " + quote(kTarget) + " -o " + quote((d / "o.glb").string()) +
+               " --correspondence c.dtxcorr --fitted " + quote((d / "f.obj").string()));
   CHECK(r.code == 2);
   CHECK_THAT(r.err, Contains("--fitted") && Contains("--correspondence"));
-  r = run(retarget(quote(kSource) + " " + quote(kTarget) + " -o " + quote((d / "o.glb").string()) + " --markers " +
-                   quote(kSamples + "markers.json") + " --fitted " + quote(kSamples + "markers.json")));
+  r = run(retarget(quote(kSource) + " " + quote(kTarget) + " -o " + quote((d / "o.glb").string()) + " --fitted " +
+                   quote(kSamples + "markers.json")));
   CHECK(r.code == 2);
   CHECK_THAT(r.err, Contains(".obj"));
   CHECK(!fs::exists(d / "o.glb"));
