@@ -135,16 +135,35 @@ TEST_CASE("hostile CLI: the memory budget refuses before allocating, exit 10 nam
   CHECK(r.code == 2);
 }
 
-#if !defined(__SANITIZE_ADDRESS__)
+#if !defined(__SANITIZE_ADDRESS__)  // ASan reserves terabytes of address space: ulimit -v cannot apply
 TEST_CASE("hostile CLI: running out of memory is a resource error (exit 10), never internal", "[cli][hostile][memory]") {
   const fs::path d = dtx::test::fresh_dir("hostile-cli-oom");
-  // 1.5 GB of address space; 20 000 frames of the sample need more, under a budget raised out of the way.
-  const auto r = run("ulimit -v 1500000; " + retarget(quote(kSource) + " " + quote(kTarget) + " -o " +
-                                                     quote((d / "o.glb").string()) + " --fps 5000 --max-memory 1T"));
+  // 400 morph targets sharing one accessor of 100 000 vertices: 1.2 MB of floats, ~1 GB decoded
+  constexpr int kVertices = 100'000;
+  std::vector<float> pos(3 * kVertices);
+  for (std::size_t i = 0; i < pos.size(); ++i) pos[i] = float(i % 97);
+  std::ofstream(d / "t400.bin", std::ios::binary).write(reinterpret_cast<const char*>(pos.data()), std::streamsize(pos.size() * 4));
+  json prim = {{"attributes", {{"POSITION", 0}}}, {"targets", json::array()}};
+  for (int t = 0; t < 400; ++t) prim["targets"].push_back({{"POSITION", 0}});
+  const json doc = {{"asset", {{"version", "2.0"}}},
+                    {"buffers", {{{"byteLength", pos.size() * 4}, {"uri", "t400.bin"}}}},
+                    {"bufferViews", {{{"buffer", 0}, {"byteLength", pos.size() * 4}}}},
+                    {"accessors", {{{"bufferView", 0}, {"componentType", 5126}, {"count", kVertices}, {"type", "VEC3"},
+                                    {"min", {0, 0, 0}}, {"max", {96, 96, 96}}}}},
+                    {"meshes", {{{"primitives", {prim}}}}},
+                    {"nodes", {{{"mesh", 0}}}},
+                    {"scenes", {{{"nodes", {0}}}}}};
+  std::ofstream(d / "t400.gltf") << doc.dump();
+  // 800 MB of address space and the budget raised out of the way: the allocation itself fails
+  const auto r = run("ulimit -v 800000; " + dtx_exe() + " inspect " + quote((d / "t400.gltf").string()) + " --max-memory 1T");
   INFO(r.err);
   CHECK(r.code == 10);
-  CHECK_THAT(r.err, Contains("out of memory") && Contains("source.gltf") && Contains("MiB"));
-  CHECK(!fs::exists(d / "o.glb"));
+  CHECK_THAT(r.err, Contains("t400.gltf: out of memory") && Contains("MiB"));
+  CHECK_THAT(r.err, !Contains("internal"));
+  // the default budget (8 GiB) would let it through; a lower one refuses it before allocating
+  const auto b = run(dtx_exe() + " inspect " + quote((d / "t400.gltf").string()) + " --max-memory 1G");
+  CHECK(b.code == 10);
+  CHECK_THAT(b.err, Contains("above the memory budget of 1.0 GiB"));
 }
 #endif
 
