@@ -111,16 +111,16 @@ TEST_CASE("hostile glTF: the memory budget counts vertices x instances x morph t
   // 400 morph targets sharing one accessor of 1 000 vertices: a small file, 400x the decoded data.
   json prim;
   GltfBuilder b;
-  std::vector<float> pos(3000, 0.f);
+  std::vector<float> pos(2997, 0.f);  // 999 vertices: whole triangles when not indexed
   for (std::size_t i = 0; i < pos.size(); ++i) pos[i] = float(i % 97);
-  const int p = b.data(pos, kFloat, 1000, "VEC3");
+  const int p = b.data(pos, kFloat, 999, "VEC3");
   prim = {{"attributes", {{"POSITION", p}}}, {"targets", json::array()}};
   for (int t = 0; t < 400; ++t) prim["targets"].push_back({{"POSITION", p}});
   b.mesh({prim});
   const std::string shared_targets = b.write("400-targets.gltf");
   dtx::Diagnostics diag;
   dtx::ReadOptions small;
-  small.max_memory = 16.0 * 1024 * 1024;  // the estimate: 1 000 x 401 x 24 B x 4 = 38 MB
+  small.max_memory = 16.0 * 1024 * 1024;  // the estimate: 999 x 401 x 24 B x 4 = 38 MB
   require_throws_with<dtx::ResourceError>([&] { dtx::read_asset(shared_targets, diag, small); }, "400-targets.gltf");
   require_throws_with<dtx::ResourceError>([&] { dtx::read_asset(shared_targets, diag, small); }, "above the memory budget of 16 MiB");
   try {
@@ -132,19 +132,20 @@ TEST_CASE("hostile glTF: the memory budget counts vertices x instances x morph t
   roomy.max_memory = 64.0 * 1024 * 1024;
   CHECK_NOTHROW(dtx::read_asset(shared_targets, diag, roomy));
 
-  // 250 000 nodes instancing one 408-vertex mesh (the issue's 102 M triangles): refused by the default budget.
+  // Many nodes instancing one mesh (the issue's 250 000 x 408 vertices, ~102 M triangles): refused by
+  // the default budget. Here 25 000 nodes x 4 080 vertices, the same product in a tenth of the JSON.
   GltfBuilder inst;
   std::vector<float> grid;
   std::vector<std::uint16_t> tri;
-  for (int i = 0; i < 408; ++i) grid.insert(grid.end(), {float(i % 17), float(i / 17), 0.f});
-  for (int i = 0; i + 2 < 408; ++i) tri.insert(tri.end(), {std::uint16_t(i), std::uint16_t(i + 1), std::uint16_t(i + 2)});
-  const int gp = inst.data(grid, kFloat, 408, "VEC3");
+  for (int i = 0; i < 4080; ++i) grid.insert(grid.end(), {float(i % 17), float(i / 17), 0.f});
+  for (int i = 0; i + 2 < 4080; ++i) tri.insert(tri.end(), {std::uint16_t(i), std::uint16_t(i + 1), std::uint16_t(i + 2)});
+  const int gp = inst.data(grid, kFloat, 4080, "VEC3");
   const int gi = inst.data(tri, kUShort, tri.size(), "SCALAR");
   inst.mesh({{{"attributes", {{"POSITION", gp}}}, {"indices", gi}}});
-  for (int i = 1; i < 250'000; ++i) {
+  for (int i = 1; i < 25'000; ++i) {
     inst.j["nodes"].push_back({{"mesh", 0}});
     inst.j["scenes"][0]["nodes"].push_back(i);
   }
-  require_throws_with<dtx::ResourceError>([&] { dtx::read_asset(inst.write("250k-instances.gltf"), diag); },
+  require_throws_with<dtx::ResourceError>([&] { dtx::read_asset(inst.write("many-instances.gltf"), diag); },
                                           "vertices x instances x morph targets");
 }
