@@ -374,6 +374,8 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
     report.counts["flipped_triangles"] = r->report.flipped_triangles;
     report.counts["correspondence_from_cache"] = r->report.from_cache ? 1 : 0;
     if (!s.fitted.empty()) {
+      std::error_code ec;
+      if (fs::path(s.fitted).has_parent_path()) fs::create_directories(fs::path(s.fitted).parent_path(), ec);
       detail::write_obj(s.fitted, r->fitted, src.welded.mesh.F);
       report.outputs.push_back(s.fitted);
     }

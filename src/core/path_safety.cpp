@@ -35,7 +35,9 @@ std::string resolved_path(const std::string& path) {
   fs::path a = fs::absolute(path, ec);
   if (ec) return fs::path(path).lexically_normal().string();
   fs::path r = fs::weakly_canonical(a, ec);
-  return (ec ? a : r).lexically_normal().string();
+  std::string out = (ec ? a : r).lexically_normal().string();
+  while (out.size() > 1 && out.back() == '/') out.pop_back();  // "frames/" and "frames" are one folder
+  return out;
 }
 
 bool same_file(const std::string& a, const std::string& b) {
