@@ -18,6 +18,7 @@ enum class ErrorKind : int {
   Write = 7,           //!< output could not be written
   Interrupted = 8,     //!< SIGINT/SIGTERM received
   Quality = 10,        //!< result below a quality limit the caller set (--max-fit-distance, --max-folds)
+  Resource = 11,       //!< the work needs more memory than the budget (or the system) allows
 };
 
 //! Base class of every dtx exception.
@@ -64,6 +65,11 @@ class InterruptedError : public Error {
 class QualityError : public Error {
  public:
   explicit QualityError(const std::string& m) : Error(ErrorKind::Quality, m) {}
+//! The work would need more memory than allowed; the message names the input
+//! and the amount.
+class ResourceError : public Error {
+ public:
+  explicit ResourceError(const std::string& m) : Error(ErrorKind::Resource, m) {}
 };
 
 //! Short stable name of an error kind ("input", "solver", ...), used in reports.

@@ -42,6 +42,8 @@ struct RetargetSettings {
   double max_fit_distance = -1;
   //! Quality gate: fail when a transferred frame folds more target triangles than this; < 0 = no limit.
   int max_folds = -1;
+  bool force = false;                      //!< allow outputs that are inputs or other outputs
+  double max_memory = 0;                   //!< bytes the decoded work may take; 0 = kDefaultMaxMemory
 };
 
 //! Warning levels of the quality gate (docs/transfer.md, "Quality gate"):
@@ -52,6 +54,16 @@ inline constexpr double kWarnFitDistance = 0.004;
 //! of the target's triangles (at least kWarnFoldsMin) is warned about.
 inline constexpr double kWarnFoldsFraction = 0.005;
 inline constexpr int kWarnFoldsMin = 10;
+
+//! Default memory budget of one job (8 GiB): the decoded vertices x
+//! instances x targets of each input, and the frames to transfer, are
+//! estimated before anything is allocated and refused above it (ResourceError).
+constexpr double kDefaultMaxMemory = 8.0 * 1024 * 1024 * 1024;
+
+//! Refuses, before any work, outputs that are inputs (or their buffers and
+//! images) or other outputs, unless settings.force, and outputs that cannot
+//! be written. `report` is the --report path, if any. \throw UsageError, WriteError
+void check_paths(const RetargetSettings& settings, const std::string& report = {});
 
 //! Validates option values and combinations. \throw UsageError
 void validate(const RetargetSettings& settings);
@@ -82,7 +94,10 @@ struct CorrespondSettings {
   std::string source, target, markers, output, fitted;
   std::vector<std::string> source_nodes, target_nodes;
   double threshold = 0;
+  bool force = false;  //!< allow outputs that are inputs or other outputs
 };
+//! As check_paths for retarget. \throw UsageError, WriteError
+void check_paths(const CorrespondSettings& settings, const std::string& report = {});
 //! Computes a correspondence from markers and writes the cache file.
 RunReport correspond(const CorrespondSettings& settings, Diagnostics& diag);
 

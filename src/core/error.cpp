@@ -12,6 +12,7 @@ const char* error_kind_name(ErrorKind kind) noexcept {
     case ErrorKind::Write: return "write";
     case ErrorKind::Interrupted: return "interrupted";
     case ErrorKind::Quality: return "quality";
+    case ErrorKind::Resource: return "resource";
   }
   return "unknown";
 }

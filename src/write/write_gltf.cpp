@@ -18,6 +18,7 @@
 #include "dtx/version.h"
 #include "gltf_document.h"
 #include "gltf_build.h"
+#include "check_finite.h"
 
 namespace dtx {
 
@@ -110,6 +111,7 @@ void write_bytes(const std::string& path, const std::string& bytes) {
 std::string gltf_bytes(const Asset& target, const SceneMesh& target_mesh, const OutputContent& content,
                        const WriteOptions& options, bool binary, Diagnostics& diag, WriteStats* stats) {
   Built b = build(target, target_mesh, content, options, diag, true);
+  check_output_finite(b.model, target.path.empty() ? std::string("gltf_bytes") : target.path);
   std::string bytes = serialize(b.model, binary, "");
   b.stats.bytes = bytes.size();
   if (stats) *stats = b.stats;
@@ -123,6 +125,7 @@ WriteStats write_gltf(const std::string& path, const Asset& target, const SceneM
     throw UsageError(path + ": the output must end in .glb or .gltf");
   const bool binary = ext == ".glb";
   Built b = build(target, target_mesh, content, options, diag, true);
+  check_output_finite(b.model, path);
   if (binary) {
     const std::string bytes = serialize(b.model, true, "");
     AtomicFile file(path);
@@ -138,14 +141,7 @@ WriteStats write_gltf(const std::string& path, const Asset& target, const SceneM
     AtomicFile bin(bin_path), gltf(path);
     write_bytes(bin.temp_path(), std::string(reinterpret_cast<const char*>(data.data()), data.size()));
     write_bytes(gltf.temp_path(), json);
-    bin.commit();
-    try {
-      gltf.commit();
-    } catch (...) {
-      std::error_code ec;
-      fs::remove(bin_path, ec);
-      throw;
-    }
+    commit_together({&bin, &gltf});  // a failed .gltf puts the previous .bin back
     b.stats.bytes = json.size() + data.size();
   }
   return b.stats;
