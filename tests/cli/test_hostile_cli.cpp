@@ -118,25 +118,25 @@ TEST_CASE("hostile CLI: --fitted needs --markers and an .obj name", "[cli][hosti
   CHECK(!fs::exists(d / "o.glb"));
 }
 
-TEST_CASE("hostile CLI: the memory budget refuses before allocating, exit 10 naming the input and the amount",
+TEST_CASE("hostile CLI: the memory budget refuses before allocating, exit 11 naming the input and the amount",
           "[cli][hostile][memory]") {
   const fs::path d = dtx::test::fresh_dir("hostile-cli-memory");
   auto r = run(retarget(quote(kSource) + " " + quote(kTarget) + " -o " + quote((d / "o.glb").string()) + " --max-memory 64K"));
-  CHECK(r.code == 10);
+  CHECK(r.code == 11);
   CHECK_THAT(r.err, Contains("source.gltf") && Contains("memory budget") && Contains("64 KiB"));
   CHECK(!fs::exists(d / "o.glb"));
   // frames: --fps 100000 on a clip of seconds is millions of frames, capped from the memory they need
   r = run(retarget(quote(kSource) + " " + quote(kTarget) + " -o " + quote((d / "o.glb").string()) + " --fps 100000"));
-  CHECK(r.code == 10);
+  CHECK(r.code == 11);
   CHECK_THAT(r.err, Contains("frames") && Contains("--max-memory") && Contains("frames fit"));
   r = run(dtx_exe() + " inspect " + quote(kTarget) + " --max-memory 1K");
-  CHECK(r.code == 10);
+  CHECK(r.code == 11);
   r = run(retarget(quote(kSource) + " " + quote(kTarget) + " -o " + quote((d / "o.glb").string()) + " --max-memory lots"));
   CHECK(r.code == 2);
 }
 
 #if !defined(__SANITIZE_ADDRESS__)  // ASan reserves terabytes of address space: ulimit -v cannot apply
-TEST_CASE("hostile CLI: running out of memory is a resource error (exit 10), never internal", "[cli][hostile][memory]") {
+TEST_CASE("hostile CLI: running out of memory is a resource error (exit 11), never internal", "[cli][hostile][memory]") {
   const fs::path d = dtx::test::fresh_dir("hostile-cli-oom");
   // 400 morph targets sharing one accessor of 100 000 vertices: 1.2 MB of floats, ~1 GB decoded
   constexpr int kVertices = 100'000;
@@ -157,12 +157,12 @@ TEST_CASE("hostile CLI: running out of memory is a resource error (exit 10), nev
   // 800 MB of address space and the budget raised out of the way: the allocation itself fails
   const auto r = run("ulimit -v 800000; " + dtx_exe() + " inspect " + quote((d / "t400.gltf").string()) + " --max-memory 1T");
   INFO(r.err);
-  CHECK(r.code == 10);
+  CHECK(r.code == 11);
   CHECK_THAT(r.err, Contains("t400.gltf: out of memory") && Contains("MiB"));
   CHECK_THAT(r.err, !Contains("internal"));
   // the default budget (8 GiB) would let it through; a lower one refuses it before allocating
   const auto b = run(dtx_exe() + " inspect " + quote((d / "t400.gltf").string()) + " --max-memory 1G");
-  CHECK(b.code == 10);
+  CHECK(b.code == 11);
   CHECK_THAT(b.err, Contains("above the memory budget of 1.0 GiB"));
 }
 #endif
