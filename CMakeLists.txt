@@ -124,7 +124,7 @@ function(dtx_stage name)
 endfunction()
 
 set(_json $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
-dtx_stage(core HEADERS atomic_file.h correspondence.h diagnostics.h error.h hash.h mesh.h union_find.h version.h
+dtx_stage(core HEADERS atomic_file.h correspondence.h diagnostics.h error.h hash.h mesh.h path_safety.h union_find.h version.h
           LIBS Eigen3::Eigen
           PRIVATE_LIBS xxhash::xxhash ${_json} DEFS DTX_VERSION_STRING="${PROJECT_VERSION}")
 target_compile_features(dtx_core PUBLIC cxx_std_20)
@@ -132,16 +132,18 @@ target_compile_features(dtx_core PUBLIC cxx_std_20)
 # library that read and write both use (neither includes the other's private headers).
 dtx_stage(gltf INTERNAL DEPS core PRIVATE_INCLUDES ${TINYGLTF_INCLUDE_DIR})
 target_include_directories(dtx_gltf INTERFACE $<BUILD_INTERFACE:${TINYGLTF_INCLUDE_DIR}>)
-dtx_stage(read HEADERS asset.h DEPS gltf core
+# src/json: JSON parsing that refuses duplicate keys, for every JSON input (internal).
+dtx_stage(json INTERNAL DEPS core PRIVATE_LIBS ${_json})
+dtx_stage(read HEADERS asset.h DEPS gltf json core
           PRIVATE_INCLUDES ${TINYGLTF_INCLUDE_DIR} PRIVATE_LIBS draco::draco OpenMeshCore assimp::assimp ${_json})
 dtx_stage(prepare DEPS core)
 dtx_stage(sample DEPS read core)
-dtx_stage(correspond HEADERS correspondence_cache.h markers.h DEPS prepare core
+dtx_stage(correspond HEADERS correspondence_cache.h markers.h DEPS prepare json core
           LIBS CHOLMOD::CHOLMOD Threads::Threads PRIVATE_INCLUDES ${NANOFLANN_INCLUDE_DIR} PRIVATE_LIBS ${_json})
 dtx_stage(transfer DEPS core LIBS CHOLMOD::CHOLMOD Threads::Threads)
 dtx_stage(write DEPS gltf read sample core PRIVATE_INCLUDES ${TINYGLTF_INCLUDE_DIR} PRIVATE_LIBS ${_json})
 dtx_stage(preview DEPS core PRIVATE_LIBS PNG::PNG)
-dtx_stage(batch HEADERS pipeline.h DEPS read prepare sample correspond transfer write preview core
+dtx_stage(batch HEADERS pipeline.h DEPS read prepare sample correspond transfer write preview json core
           PRIVATE_LIBS ${_json})
 
 # dtx::dtx: every stage and the umbrella header dtx/dtx.h.
@@ -149,7 +151,7 @@ add_library(dtx INTERFACE)
 add_library(dtx::dtx ALIAS dtx)
 target_sources(dtx INTERFACE FILE_SET HEADERS BASE_DIRS ${CMAKE_CURRENT_SOURCE_DIR}/include
                FILES ${CMAKE_CURRENT_SOURCE_DIR}/include/dtx/dtx.h)
-set(DTX_STAGE_TARGETS dtx_core dtx_gltf dtx_read dtx_prepare dtx_sample dtx_correspond dtx_transfer dtx_write
+set(DTX_STAGE_TARGETS dtx_core dtx_gltf dtx_json dtx_read dtx_prepare dtx_sample dtx_correspond dtx_transfer dtx_write
                       dtx_preview dtx_batch)
 target_link_libraries(dtx INTERFACE ${DTX_STAGE_TARGETS})
 

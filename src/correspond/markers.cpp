@@ -1,4 +1,4 @@
-#include "core/json_unique.h"
+#include "json_unique.h"
 #include "dtx/markers.h"
 
 #include <algorithm>

@@ -1,22 +1,13 @@
-#pragma once
-// Internal: JSON parsing for every JSON input dtx reads (glTF, manifests,
-// markers, correspondence headers). nlohmann keeps the last of two equal keys,
-// so `{"jobs": [...], "jobs": []}` would silently run no job: refused here.
+#include "json_unique.h"
 
 #include <set>
-#include <string>
-#include <string_view>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "dtx/error.h"
 
 namespace dtx::detail {
 
-//! Parses text as JSON; throws InputError "<name>: duplicate key 'k' in one
-//! object" for a repeated key, and nlohmann::json::exception for bad syntax.
-inline nlohmann::json parse_json_unique(std::string_view text, const std::string& name) {
+nlohmann::json parse_json_unique(std::string_view text, const std::string& name) {
   std::vector<std::set<std::string>> open;
   auto cb = [&](int, nlohmann::json::parse_event_t ev, nlohmann::json& parsed) {
     using E = nlohmann::json::parse_event_t;
@@ -33,5 +24,6 @@ inline nlohmann::json parse_json_unique(std::string_view text, const std::string
   };
   return nlohmann::json::parse(text.begin(), text.end(), cb);
 }
+
 
 }  // namespace dtx::detail
