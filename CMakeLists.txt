@@ -130,7 +130,7 @@ dtx_stage(core HEADERS atomic_file.h correspondence.h diagnostics.h error.h hash
 target_compile_features(dtx_core PUBLIC cxx_std_20)
 # src/gltf: tinygltf (the one TINYGLTF_IMPLEMENTATION) and GltfDocument, an internal
 # library that read and write both use (neither includes the other's private headers).
-dtx_stage(gltf INTERNAL DEPS core PRIVATE_INCLUDES ${TINYGLTF_INCLUDE_DIR})
+dtx_stage(gltf INTERNAL PRIVATE_INCLUDES ${TINYGLTF_INCLUDE_DIR})
 target_include_directories(dtx_gltf INTERFACE $<BUILD_INTERFACE:${TINYGLTF_INCLUDE_DIR}>)
 # src/json: JSON parsing that refuses duplicate keys, for every JSON input (internal).
 dtx_stage(json INTERNAL DEPS core PRIVATE_LIBS ${_json})

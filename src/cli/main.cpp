@@ -257,12 +257,16 @@ int main(int argc, char** argv) {
                         [&](std::string_view phase, long done, long total) { progress.update(phase, done, total); });
   std::string command = app.get_subcommands().front()->get_name();
   dtx::RunReport report;
+  // A failure report is written only once the --report path itself passed the
+  // checks (it may be an input: then writing it would destroy that input).
+  bool report_checked = false;
   try {
     for (const std::string* p : {&report_path, &inspect_file, &manifest, &ps.file, &ps.source, &ps.output})
       dtx::check_path_characters(*p, command);
     rs.max_memory = parse_bytes(max_memory);
     if (*inspect) {
       refuse_overwrite("--report", report_target(report_path), {inspect_file}, force || report_path == "-");
+      report_checked = true;
       dtx::ReadOptions ro;
       if (rs.max_memory > 0) ro.max_memory = rs.max_memory;
       const auto t0 = std::chrono::steady_clock::now();
@@ -278,6 +282,7 @@ int main(int argc, char** argv) {
     } else if (*retarget) {
       dtx::validate(rs);
       dtx::check_paths(rs, report_path);  // before any work: inputs, outputs, writable folders
+      report_checked = true;
       // glTF, .bin, fitted and every frame land together when all are written, or not at all.
       dtx::OutputTransaction tx;
       for (const dtx::PathRole& o : dtx::job_outputs(rs)) tx.capture(o.path, o.folder);
@@ -291,6 +296,7 @@ int main(int argc, char** argv) {
       cvs.target_nodes = cvs.source_nodes;
       dtx::validate(cvs);
       dtx::check_paths(cvs, report_path);
+      report_checked = true;
       dtx::OutputTransaction tx;
       for (const dtx::PathRole& o : dtx::job_outputs(cvs)) tx.capture(o.path, o.folder);
       {
@@ -300,10 +306,12 @@ int main(int argc, char** argv) {
       tx.commit();
     } else if (*correspond) {
       dtx::check_paths(cs, report_path);
+      report_checked = true;
       report = dtx::correspond(cs, diag);
     } else if (*preview) {
       refuse_overwrite("-o", ps.output, {ps.file, ps.source}, force);
       if (report_path != "-") refuse_overwrite("--report", report_path, {ps.file, ps.source, ps.output}, force);
+      report_checked = true;
       if (!frames_list.empty()) {
         std::stringstream ss(frames_list);
         std::string item;
@@ -358,7 +366,7 @@ int main(int argc, char** argv) {
   } catch (const dtx::Error& e) {
     progress.finish();
     std::fprintf(stderr, "error: %s\n", e.what());
-    if (!report_path.empty() && command != "batch") {
+    if (!report_path.empty() && command != "batch" && report_checked) {
       report.warnings = diag.warnings();
       try {
         dtx::write_report(report_target(report_path), command, report, dtx::error_kind_name(e.kind()), e.what());

@@ -4,7 +4,6 @@
 
 #include <string>
 
-#include "dtx/asset.h"
 #include "tinygltf.h"
 
 namespace dtx {

@@ -51,7 +51,7 @@ dtx::test::CommandResult schema_check(const fs::path& doc) {
 
 }  // namespace
 
-TEST_CASE("--merge-reports lists every job of the manifest once, missing ones as missing, reruns once") {
+TEST_CASE("batch --merge-reports lists every job of the manifest once, missing ones as missing, reruns once") {
   const fs::path dir = dtx::test::fresh_dir("merge");
   const std::string m = make_manifest(dir, 5);
   const fs::path reports = dir / "reports", merged = dir / "merged.json";
@@ -113,7 +113,7 @@ TEST_CASE("--merge-reports lists every job of the manifest once, missing ones as
   CHECK(r.out.find("4 reports") != std::string::npos);
 }
 
-TEST_CASE("--merge-reports refuses reports of another manifest, a job that does not match, an empty folder") {
+TEST_CASE("batch --merge-reports refuses reports of another manifest, a job that does not match, an empty folder") {
   const fs::path dir = dtx::test::fresh_dir("merge-bad");
   const std::string m = make_manifest(dir, 2);
   const fs::path reports = dir / "reports";
@@ -142,7 +142,7 @@ TEST_CASE("--merge-reports refuses reports of another manifest, a job that does 
   CHECK_FALSE(fs::exists(dir / "merged.json"));  // no partial output
 }
 
-TEST_CASE("--list prints the jobs of a shard, and with Slurm's variables --shard auto picks the same shard") {
+TEST_CASE("batch --list prints the jobs of a shard, and with Slurm's variables --shard auto picks the same shard") {
   const fs::path dir = dtx::test::fresh_dir("list");
   const std::string m = make_manifest(dir, 7);
   const auto r = run(dtx_exe() + " batch " + quote(m) + " --shard 1/3 --list");

@@ -102,7 +102,7 @@ TEST_CASE("quality gate: --max-folds below a transfer's folds fails with exit 10
   CHECK(!fs::exists(dir / "frames"));
 }
 
-TEST_CASE("--orientation overrides the choice and the report says so") {
+TEST_CASE("retarget --orientation overrides the choice and the report says so") {
   const fs::path dir = dtx::test::fresh_dir("orientation-cli");
   const std::string out = (dir / "o.glb").string(), report = (dir / "r.json").string();
   const auto r = run(retarget(kSamples + "markers.json", out, " --orientation fitted --report " + quote(report)));

@@ -126,7 +126,7 @@ TEST_CASE("hostile glTF: the memory budget counts vertices x instances x morph t
   try {
     dtx::read_asset(shared_targets, diag, small);
   } catch (const dtx::Error& e) {
-    CHECK(int(e.kind()) == 10);  // the resource exit code, not 1 (internal) nor 3
+    CHECK(int(e.kind()) == 11);  // the resource exit code, not 1 (internal) nor 3
   }
   dtx::ReadOptions roomy;
   roomy.max_memory = 64.0 * 1024 * 1024;
