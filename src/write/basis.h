@@ -16,8 +16,13 @@ struct DeltaBasis {
 
 //! The smallest truncated SVD of D (3V by F, one frame's deltas per column)
 //! whose worst per-vertex reconstruction error is at most max_error (absolute), or the full rank,
-//! at least one vector. Computed from the eigen-decomposition of the F by F
-//! Gram matrix D^T D; columns scaled so each coefficient column peaks at 1.
+//! at least one vector. A randomized range finder grown a block at a time;
+//! every candidate size is checked exactly on every frame (error, errors).
+//! Columns scaled so each coefficient column peaks at 1.
 DeltaBasis fit_basis(const Eigen::MatrixXd& D, double max_error);
+
+//! The same from the full eigen-decomposition of the F by F Gram matrix D^T D
+//! (the earlier method, O(F^3)): kept as the reference for tests and bench_basis.
+DeltaBasis fit_basis_gram(const Eigen::MatrixXd& D, double max_error);
 
 }  // namespace dtx
