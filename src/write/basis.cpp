@@ -12,21 +12,32 @@ namespace dtx {
 
 namespace {
 
-// errors[j] = worst vertex distance between D and U.leftCols(j+1) * C.leftCols(j+1)^T.
+// errors[j]: worst vertex distance between D and U.leftCols(j+1) * C.leftCols(j+1)^T,
+// exact for every size that meets tol; for a size that fails, the worst found
+// until it failed (a lower bound above tol): its later frames are not checked.
 // One pass over the frames: each frame's residual stays in cache while the
 // ranks are subtracted one by one.
-std::vector<double> scan_errors(const Eigen::MatrixXd& D, const Eigen::MatrixXd& U, const Eigen::MatrixXd& C) {
+std::vector<double> scan_errors(const Eigen::MatrixXd& D, const Eigen::MatrixXd& U, const Eigen::MatrixXd& C,
+                                double tol) {
   const Eigen::Index F = D.cols(), n = D.rows(), r = U.cols();
+  const double tol2 = tol * tol;
   std::vector<double> worst(std::size_t(r), 0.0);
+  std::vector<char> failed(std::size_t(r), 0);
+  Eigen::Index live = r;
   Eigen::VectorXd res(n);
-  for (Eigen::Index f = 0; f < F; ++f) {
+  for (Eigen::Index f = 0; f < F && live > 0; ++f) {
     res = D.col(f);
     for (Eigen::Index j = 0; j < r; ++j) {
       res.noalias() -= C(f, j) * U.col(j);
+      if (failed[std::size_t(j)]) continue;
       double w = 0;
       const double* p = res.data();
       for (Eigen::Index v = 0; v + 2 < n; v += 3) w = std::max(w, p[v] * p[v] + p[v + 1] * p[v + 1] + p[v + 2] * p[v + 2]);
       worst[std::size_t(j)] = std::max(worst[std::size_t(j)], w);
+      if (w > tol2) {
+        failed[std::size_t(j)] = 1;
+        --live;
+      }
     }
   }
   for (double& w : worst) w = std::sqrt(w);
@@ -78,6 +89,12 @@ DeltaBasis fit_basis(const Eigen::MatrixXd& D, double max_error) {
       grown << Q, Y;
       Q = std::move(grown);
     }
+    if (Q.cols() == 0) {  // D is zero: one zero vector reproduces it
+      out.vectors.setZero(n, 1);
+      out.coefficients.setZero(F, 1);
+      out.errors = {0.0};
+      return out;
+    }
     // SVD of the small projection B = Q^T D
     const Eigen::MatrixXd B = Q.transpose() * D;
     Eigen::BDCSVD<Eigen::MatrixXd> svd(B, Eigen::ComputeThinU);
@@ -87,7 +104,7 @@ DeltaBasis fit_basis(const Eigen::MatrixXd& D, double max_error) {
     rank = std::max<Eigen::Index>(rank, 1);
     U = Q * svd.matrixU().leftCols(rank);
     C = D.transpose() * U;  // exact projection of every frame onto span U
-    errors = scan_errors(D, U, C);
+    errors = scan_errors(D, U, C, max_error);
     const auto hit = std::find_if(errors.begin(), errors.end(), [&](double e) { return e <= max_error; });
     // the top singular vectors are accurate only with some oversampling
     // behind them: accept a size in the first half of the block, otherwise grow

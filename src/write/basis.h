@@ -11,7 +11,7 @@ struct DeltaBasis {
   Eigen::MatrixXd vectors;       //!< 3V by k: basis deltas (x0 y0 z0 x1 ...)
   Eigen::MatrixXd coefficients;  //!< F by k: frame f = vectors * coefficients.row(f)^T
   double error = 0;              //!< worst vertex distance between a frame and its reconstruction
-  std::vector<double> errors;    //!< error of each size tried, 1..k
+  std::vector<double> errors;    //!< error of each size 1..k: exact where it meets max_error, else a lower bound above it
 };
 
 //! The smallest truncated SVD of D (3V by F, one frame's deltas per column)
