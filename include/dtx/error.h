@@ -65,6 +65,8 @@ class InterruptedError : public Error {
 class QualityError : public Error {
  public:
   explicit QualityError(const std::string& m) : Error(ErrorKind::Quality, m) {}
+};
+
 //! The work would need more memory than allowed; the message names the input
 //! and the amount.
 class ResourceError : public Error {
