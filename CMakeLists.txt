@@ -76,7 +76,7 @@ set(DTX_WARNINGS -Wall -Wextra -Wno-unused-parameter)
 # include>, each with its reason; the include check allows exactly these and
 # fails on one that is no longer used.
 # (none: write and read share tinygltf through the internal library src/gltf)
-set(DTX_PRIVATE_INCLUDE_EXCEPTIONS)
+set(DTX_PRIVATE_INCLUDE_EXCEPTIONS read:core correspond:core batch:core)  # src/core/json_unique.h
 
 set_property(GLOBAL PROPERTY DTX_LIBRARIES "")
 function(dtx_stage name)

@@ -39,7 +39,10 @@ struct Marker {
   bool operator==(const Marker&) const = default;
 };
 
-//! Parses marker text. JSON when the first non-blank character is '{',
+//! Parses marker text. JSON when the first non-blank character is '{'; the
+//! YAML list of public implementations when `name` ends in .yaml/.yml or the
+//! first non-comment line starts with `markers:` (a `markers:` block list of
+//! quoted `"SRC:TGT"` strings, 0-based; nothing else of YAML is accepted);
 //! otherwise `.cons` (first line N, then N lines `SRC, TGT`, 0-based).
 //! \param name file name used in messages
 //! \throw InputError (syntax, wrong types, count mismatch) naming `name`
@@ -66,5 +69,64 @@ std::vector<Marker> resolve_pins(const MarkerFile& pins, const WeldedMesh& sourc
 
 //! Content hash of resolved markers (order-independent).
 std::string hash_markers(const std::vector<Marker>& markers);
+
+//! Markers as `.cons` text (count line, then `SRC, TGT` lines).
+//! \throw UsageError naming `name` when a marker end is a position (`.cons`
+//!        holds vertex indices only)
+std::string format_cons(const MarkerFile& markers, const std::string& name);
+//! Markers as dtx-markers JSON (schemas/markers.schema.json), names kept.
+std::string format_markers_json(const MarkerFile& markers);
+
+// ---- dtx markers check (docs/markers.md) ----
+
+struct MarkerCheckOptions {
+  //! A marker is an outlier when its residual exceeds this multiple of the
+  //! median residual (docs/markers.md: measured on horse -> camel).
+  double outlier_factor = 4.0;
+  //! Two markers are near-duplicates when their ends lie within this
+  //! fraction of the bounding-box diagonal of each mesh, on both meshes.
+  double near_fraction = 0.005;
+};
+
+struct MarkerCheckEntry {
+  int index = 0;                    //!< position in the file
+  std::string name;
+  int source_vertex = -1, target_vertex = -1;  //!< welded solver vertices
+  Eigen::Vector3d source_position = Eigen::Vector3d::Zero();  //!< world frame, welded vertex
+  Eigen::Vector3d target_position = Eigen::Vector3d::Zero();
+  //! |similarity(source) - target| over the target's bounding-box diagonal.
+  double residual = 0;
+  bool outlier = false;
+  int duplicate_of = -1;       //!< earlier marker with the same source and target vertex
+  int conflict_with = -1;      //!< earlier marker pairing the same source vertex with another target
+  int shares_target_with = -1; //!< earlier marker with another source vertex on the same target vertex
+  int near_duplicate_of = -1;  //!< earlier marker within near_fraction on both meshes
+  bool flagged() const {
+    return outlier || duplicate_of >= 0 || conflict_with >= 0 || shares_target_with >= 0 || near_duplicate_of >= 0;
+  }
+};
+
+struct MarkerCheck {
+  std::vector<MarkerCheckEntry> entries;  //!< one per marker of the file, in order
+  int distinct = 0;                       //!< markers after merging exact duplicates
+  double scale = 1;                       //!< similarity scale
+  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d translation = Eigen::Vector3d::Zero();
+  double median_residual = 0, max_residual = 0, rms_residual = 0;
+  double outlier_limit = 0;               //!< outlier_factor * median_residual
+  double source_diagonal = 0, target_diagonal = 0;
+  int outliers = 0, duplicates = 0, conflicts = 0, shared_targets = 0, near_duplicates = 0;
+  int flagged() const;  //!< markers with any flag
+  //! The markers the fit uses (first of each source vertex), as resolve_markers gives them.
+  std::vector<Marker> fit_markers;
+};
+
+//! Resolves every marker (never merging or refusing conflicts: they are
+//! flagged), fits the similarity pre-alignment to the distinct ones and
+//! measures each marker's residual.
+//! \throw CorrespondenceError naming the file: an index out of range, fewer
+//!        than 3 distinct markers, or markers that determine no similarity
+MarkerCheck check_markers(const MarkerFile& markers, const WeldedMesh& source, const WeldedMesh& target,
+                          const MarkerCheckOptions& options = {});
 
 }  // namespace dtx

@@ -14,6 +14,7 @@
 #include <unistd.h>
 
 #include "inspect.h"
+#include "markers_command.h"
 #include "progress.h"
 #include "dtx/atomic_file.h"
 #include "dtx/batch.h"
@@ -245,6 +246,8 @@ int main(int argc, char** argv) {
   preview->add_option("--report", report_path, "write a JSON report; - for stdout");
   preview->add_flag("--force", force, "allow -o or --report to be an input");
 
+  const dtx::cli::MarkersCommand markers_command(app);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -298,6 +301,8 @@ int main(int argc, char** argv) {
         report = dtx::retarget(cvs, diag);
       }
       tx.commit();
+    } else if (markers_command.parsed()) {
+      return markers_command.run(diag);
     } else if (*correspond) {
       dtx::check_paths(cs, report_path);
       report = dtx::correspond(cs, diag);

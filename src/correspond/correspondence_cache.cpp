@@ -1,4 +1,4 @@
-#include "core/json_unique.h"
+#include "json_unique.h"
 #include "dtx/correspondence_cache.h"
 
 #include <fcntl.h>

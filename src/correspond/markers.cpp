@@ -1,10 +1,13 @@
-#include "core/json_unique.h"
+#include "json_unique.h"
 #include "dtx/markers.h"
+#include "markers_internal.h"
 
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <limits>
 #include <map>
+#include <sstream>
 
 #include <Eigen/SVD>
 #include <nlohmann/json.hpp>
@@ -140,6 +143,121 @@ MarkerFile parse_cons(std::string_view text, const std::string& name) {
   return out;
 }
 
+// The YAML marker lists of public implementations: a `markers:` block list of
+// quoted "SRC:TGT" strings (0-based). Parsed by hand, strictly: comments,
+// blank lines, an optional leading `---`, the one key `markers:` and its
+// `- "SRC:TGT"` items; anything else of YAML is refused.
+MarkerFile parse_yaml(std::string_view text, const std::string& name) {
+  MarkerFile out;
+  out.path = name;
+  std::size_t pos = 0;
+  int line_no = 0;
+  bool seen_key = false, seen_doc = false;
+  std::size_t indent = std::string_view::npos;  // of the items
+  while (pos < text.size()) {
+    std::size_t end = text.find('\n', pos);
+    if (end == std::string_view::npos) end = text.size();
+    std::string_view line = text.substr(pos, end - pos);
+    pos = end + 1;
+    ++line_no;
+    const std::string where = name + ":" + std::to_string(line_no);
+    if (line_no == 1 && line.size() >= 3 && line.substr(0, 3) == "\xEF\xBB\xBF") line.remove_prefix(3);
+    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+    if (line.find('\t') != std::string_view::npos)
+      throw InputError(where + ": tab character (YAML indents with spaces only)");
+    // Strip a comment: '#' at the start or after a blank, outside quotes.
+    char quote = 0;
+    for (std::size_t k = 0; k < line.size(); ++k) {
+      const char c = line[k];
+      if (quote) {
+        if (c == quote) quote = 0;
+      } else if (c == '"' || c == '\'') {
+        quote = c;
+      } else if (c == '#' && (k == 0 || line[k - 1] == ' ')) {
+        line = line.substr(0, k);
+        break;
+      }
+    }
+    while (!line.empty() && line.back() == ' ') line.remove_suffix(1);
+    if (line.empty()) continue;
+    std::size_t lead = 0;
+    while (lead < line.size() && line[lead] == ' ') ++lead;
+    const std::string_view body = line.substr(lead);
+    if (!seen_key) {
+      if (lead == 0 && body == "---" && !seen_doc) {
+        seen_doc = true;
+        continue;
+      }
+      if (lead != 0 || body != "markers:")
+        throw InputError(where + ": expected \"markers:\" (a YAML marker list is a \"markers:\" key followed by "
+                                 "'- \"SRC:TGT\"' items), got \"" + std::string(line) + "\"");
+      seen_key = true;
+      continue;
+    }
+    if (body.size() < 2 || body[0] != '-' || body[1] != ' ')
+      throw InputError(where + ": expected a list item '- \"SRC:TGT\"' under \"markers:\", got \"" +
+                       std::string(line) + "\" (only the \"markers\" key is read)");
+    if (indent == std::string_view::npos) indent = lead;
+    if (lead != indent)
+      throw InputError(where + ": list item indented by " + std::to_string(lead) + " spaces, the first by " +
+                       std::to_string(indent));
+    std::string_view item = body.substr(2);
+    while (!item.empty() && item.front() == ' ') item.remove_prefix(1);
+    if (item.size() < 2 || !((item.front() == '"' && item.back() == '"') || (item.front() == '\'' && item.back() == '\'')))
+      throw InputError(where + ": expected a quoted \"SRC:TGT\" string, got " + std::string(item) +
+                       (item.find(':') != std::string_view::npos
+                            ? " (unquoted, YAML 1.1 reads digits:digits as a base-60 number: quote it)"
+                            : ""));
+    item = item.substr(1, item.size() - 2);
+    const std::size_t colon = item.find(':');
+    long long v[2] = {-1, -1};
+    bool ok = colon != std::string_view::npos;
+    for (int k = 0; ok && k < 2; ++k) {
+      const std::string_view part = k == 0 ? item.substr(0, colon) : item.substr(colon + 1);
+      const char* b = part.data();
+      const char* e = b + part.size();
+      auto [q, ec] = std::from_chars(b, e, v[k]);
+      ok = !part.empty() && ec == std::errc() && q == e;
+    }
+    if (!ok) throw InputError(where + ": expected \"SRC:TGT\" with two 0-based vertex indices, got \"" + std::string(item) + "\"");
+    for (long long x : v)
+      if (x < 0 || x > std::numeric_limits<int>::max())
+        throw InputError(where + ": vertex index " + std::to_string(x) + " is not a valid index");
+    MarkerSpec sp;
+    sp.source.vertex = static_cast<int>(v[0]);
+    sp.target.vertex = static_cast<int>(v[1]);
+    out.markers.push_back(sp);
+  }
+  if (!seen_key) throw InputError(name + ": no \"markers:\" list");
+  return out;
+}
+
+bool yaml_name(const std::string& name) {
+  auto ends = [&](const char* suf) {
+    const std::size_t n = std::char_traits<char>::length(suf);
+    if (name.size() < n) return false;
+    for (std::size_t k = 0; k < n; ++k)
+      if (std::tolower(static_cast<unsigned char>(name[name.size() - n + k])) != suf[k]) return false;
+    return true;
+  };
+  return ends(".yaml") || ends(".yml");
+}
+
+// First line that is neither blank nor a comment starts with "markers:" (or is "---").
+bool looks_like_yaml(std::string_view text) {
+  std::size_t pos = 0;
+  while (pos < text.size()) {
+    std::size_t end = text.find('\n', pos);
+    if (end == std::string_view::npos) end = text.size();
+    std::string_view line = text.substr(pos, end - pos);
+    pos = end + 1;
+    while (!line.empty() && std::isspace(static_cast<unsigned char>(line.front()))) line.remove_prefix(1);
+    if (line.empty() || line.front() == '#') continue;
+    return line.substr(0, 8) == "markers:" || line.substr(0, 3) == "---";
+  }
+  return false;
+}
+
 int resolve_point(const MarkerPoint& p, const WeldedMesh& mesh, const std::string& where, const char* side) {
   if (p.vertex >= 0) {
     const std::size_t n = mesh.to_welded.empty() ? static_cast<std::size_t>(mesh.mesh.V.rows()) : mesh.to_welded.size();
@@ -174,6 +292,7 @@ MarkerFile parse_markers(std::string_view text, const std::string& name) {
   if (text.size() >= 3 && text.substr(0, 3) == "\xEF\xBB\xBF") i = 3;  // UTF-8 BOM
   while (i < text.size() && std::isspace(static_cast<unsigned char>(text[i]))) ++i;
   if (i < text.size() && (text[i] == '{' || text[i] == '[')) return parse_json(text, name);
+  if (yaml_name(name) || looks_like_yaml(text.substr(i))) return parse_yaml(text, name);
   return parse_cons(text, name);
 }
 
@@ -245,5 +364,42 @@ std::string hash_markers(const std::vector<Marker>& markers) {
   for (const Marker& m : sorted) h.update(static_cast<long long>(m.source)).update(static_cast<long long>(m.target));
   return h.hex();
 }
+
+std::string format_cons(const MarkerFile& file, const std::string& name) {
+  std::string out = std::to_string(file.markers.size()) + "\n";
+  for (std::size_t i = 0; i < file.markers.size(); ++i) {
+    const MarkerSpec& m = file.markers[i];
+    if (m.source.vertex < 0 || m.target.vertex < 0)
+      throw UsageError(name + ": " + label(m, i) + " has a position " + (m.source.vertex < 0 ? "source" : "target") +
+                       "; .cons holds vertex indices only (write JSON, which keeps positions)");
+    out += std::to_string(m.source.vertex) + ", " + std::to_string(m.target.vertex) + "\n";
+  }
+  return out;
+}
+
+std::string format_markers_json(const MarkerFile& file) {
+  nlohmann::ordered_json doc;
+  doc["format"] = "dtx-markers";
+  doc["version"] = 1;
+  doc["markers"] = nlohmann::ordered_json::array();
+  auto point = [](const MarkerPoint& p) {
+    if (p.vertex >= 0) return nlohmann::ordered_json(p.vertex);
+    return nlohmann::ordered_json::array({p.position.x(), p.position.y(), p.position.z()});
+  };
+  for (const MarkerSpec& m : file.markers) {
+    nlohmann::ordered_json j;
+    if (!m.name.empty()) j["name"] = m.name;
+    j["source"] = point(m.source);
+    j["target"] = point(m.target);
+    doc["markers"].push_back(std::move(j));
+  }
+  return doc.dump(1) + "\n";
+}
+
+namespace detail {
+int resolve_marker_point(const MarkerPoint& p, const WeldedMesh& mesh, const std::string& where, const char* side) {
+  return resolve_point(p, mesh, where, side);
+}
+}  // namespace detail
 
 }  // namespace dtx

@@ -7,7 +7,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "core/json_unique.h"
+#include "json_unique.h"
 #include "dtx/error.h"
 
 namespace dtx {

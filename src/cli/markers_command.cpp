@@ -1,0 +1,225 @@
+// `dtx markers check` and `dtx markers convert` (docs/markers.md): the CLI
+// assembles the read, sample, prepare and correspond stages.
+
+#include "markers_command.h"
+
+#include <cstdio>
+#include <iostream>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "dtx/atomic_file.h"
+#include "dtx/correspond.h"
+#include "dtx/error.h"
+#include "dtx/markers.h"
+#include "dtx/path_safety.h"
+#include "dtx/prepare.h"
+#include "dtx/read.h"
+#include "dtx/sample.h"
+
+namespace dtx::cli {
+
+namespace {
+
+WeldedMesh load(const std::string& path, const std::vector<std::string>& nodes, Diagnostics& diag) {
+  const Asset asset = read_asset(path, diag);
+  MeshSelection sel;
+  sel.nodes = nodes;
+  const SceneMesh scene = scene_mesh(asset, sel);
+  if (scene.mesh.F.rows() == 0) throw InputError(path + ": the selected meshes have no triangles");
+  return weld(scene.mesh);
+}
+
+nlohmann::ordered_json vec(const Eigen::Vector3d& v) { return nlohmann::ordered_json::array({v.x(), v.y(), v.z()}); }
+
+std::string flags_text(const MarkerCheckEntry& e) {
+  std::string s;
+  auto add = [&](const std::string& f) { s += (s.empty() ? "" : ", ") + f; };
+  if (e.outlier) add("OUTLIER");
+  if (e.duplicate_of >= 0) add("duplicate of " + std::to_string(e.duplicate_of));
+  if (e.conflict_with >= 0) add("source vertex also paired by " + std::to_string(e.conflict_with));
+  if (e.shares_target_with >= 0) add("target vertex also used by " + std::to_string(e.shares_target_with));
+  if (e.near_duplicate_of >= 0) add("near-duplicate of " + std::to_string(e.near_duplicate_of));
+  return s;
+}
+
+std::string fmt(const char* f, double a, double b = 0, double c = 0) {
+  char buf[128];
+  std::snprintf(buf, sizeof buf, f, a, b, c);
+  return buf;
+}
+
+}  // namespace
+
+MarkersCommand::MarkersCommand(CLI::App& app) {
+  markers_ = app.add_subcommand("markers", "check marker files and convert between their formats (docs/markers.md)");
+  markers_->require_subcommand(1);
+  check_ = markers_->add_subcommand("check", "list each marker's positions and residual after the similarity "
+                                             "pre-alignment, flag outliers and duplicates, print the fit figures")
+               ->footer("Example:\n  dtx markers check horse.obj camel.obj --markers horse-camel.cons --strict\n"
+                        "Exit codes: 0 checked (flags are printed), 12 with --strict when a marker is flagged");
+  check_->add_option("SOURCE", source_, "source reference mesh")->required();
+  check_->add_option("TARGET", target_, "target reference mesh")->required();
+  check_->add_option("--markers", markers_file_, "markers file (JSON, .cons or YAML)")->required();
+  check_->add_option("--source-node", source_nodes_, "source node(s)");
+  check_->add_option("--target-node", target_nodes_, "target node(s)");
+  check_->add_flag("--json", json_, "machine-readable output (schemas/markers-check.schema.json)");
+  check_->add_flag("--strict", strict_, "exit 12 when any marker is flagged");
+  check_->add_flag("--no-fit", no_fit_, "skip the correspondence fit (residuals and flags only)");
+  check_->add_option("--outlier-factor", outlier_factor_,
+                     "outlier: residual above this multiple of the median residual (default 4)")
+      ->check(CLI::PositiveNumber);
+  check_->add_option("--near", near_,
+                     "near-duplicates: both ends within this fraction of each mesh's bbox diagonal (default 0.005)")
+      ->check(CLI::NonNegativeNumber);
+
+  convert_ = markers_->add_subcommand("convert", "convert a markers file (JSON, .cons, YAML) to .cons or JSON")
+                 ->footer("Example:\n  dtx markers convert markers.yaml -o markers.cons");
+  convert_->add_option("IN", input_, "markers file (JSON, .cons or YAML)")->required();
+  convert_->add_option("-o,--output", output_, "OUT.cons or OUT.json")->required();
+  convert_->add_flag("--force", force_, "allow the output to be the input");
+}
+
+int MarkersCommand::run(Diagnostics& diag) const {
+  if (check_->parsed()) return run_check(diag);
+  return run_convert();
+}
+
+int MarkersCommand::run_convert() const {
+  for (const std::string* p : {&input_, &output_}) check_path_characters(*p, "markers convert");
+  std::string ext = output_.substr(output_.find_last_of('.') == std::string::npos ? output_.size() : output_.find_last_of('.'));
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (ext != ".cons" && ext != ".json")
+    throw UsageError("-o " + output_ + ": the output must end in .cons or .json");
+  if (!force_) check_outputs({{"input", input_}}, {{"-o", output_}});
+  check_writable(output_);
+  const MarkerFile m = read_markers(input_);
+  const std::string text = ext == ".cons" ? format_cons(m, input_) : format_markers_json(m);
+  write_file_atomic(output_, text);
+  std::cout << m.markers.size() << " markers written to " << output_ << "\n";
+  return 0;
+}
+
+int MarkersCommand::run_check(Diagnostics& diag) const {
+  for (const std::string* p : {&source_, &target_, &markers_file_}) check_path_characters(*p, "markers check");
+  const WeldedMesh src = load(source_, source_nodes_, diag);
+  const WeldedMesh tgt = load(target_, target_nodes_, diag);
+  const MarkerFile file = read_markers(markers_file_);
+  MarkerCheckOptions opt;
+  if (outlier_factor_ > 0) opt.outlier_factor = outlier_factor_;
+  if (near_ >= 0) opt.near_fraction = near_;
+  const MarkerCheck c = check_markers(file, src, tgt, opt);
+
+  bool fit_ok = false;
+  std::string fit_error;
+  CorrespondReport fr;
+  if (!no_fit_) {
+    try {
+      fr = correspond(src.mesh, tgt.mesh, c.fit_markers, {}, &diag).report;
+      fit_ok = true;
+    } catch (const CorrespondenceError& e) {
+      fit_error = e.what();
+    } catch (const SolverError& e) {
+      fit_error = e.what();
+    }
+  }
+  const int flagged = c.flagged() + (!no_fit_ && !fit_ok ? 1 : 0);
+
+  if (json_) {
+    nlohmann::ordered_json j;
+    j["format"] = "dtx-markers-check";
+    j["version"] = 1;
+    j["source"] = source_;
+    j["target"] = target_;
+    j["markers_file"] = markers_file_;
+    j["markers"] = static_cast<int>(c.entries.size());
+    j["distinct"] = c.distinct;
+    j["similarity"] = {{"scale", c.scale},
+                       {"rotation", {vec(c.rotation.row(0).transpose()), vec(c.rotation.row(1).transpose()),
+                                     vec(c.rotation.row(2).transpose())}},
+                       {"translation", vec(c.translation)}};
+    j["source_diagonal"] = c.source_diagonal;
+    j["target_diagonal"] = c.target_diagonal;
+    j["residual"] = {{"median", c.median_residual}, {"max", c.max_residual}, {"rms", c.rms_residual},
+                     {"outlier_factor", opt.outlier_factor}, {"outlier_limit", c.outlier_limit}};
+    j["near_fraction"] = opt.near_fraction;
+    j["counts"] = {{"flagged", c.flagged()},         {"outliers", c.outliers},
+                   {"duplicates", c.duplicates},     {"conflicts", c.conflicts},
+                   {"shared_targets", c.shared_targets}, {"near_duplicates", c.near_duplicates}};
+    auto idx = [](int i) { return i >= 0 ? nlohmann::ordered_json(i) : nlohmann::ordered_json(nullptr); };
+    nlohmann::ordered_json list = nlohmann::ordered_json::array();
+    for (const MarkerCheckEntry& e : c.entries) {
+      const MarkerSpec& spec = file.markers[e.index];
+      nlohmann::ordered_json m;
+      m["index"] = e.index;
+      if (!e.name.empty()) m["name"] = e.name;
+      m["source"] = {{"vertex", idx(spec.source.vertex)}, {"welded", e.source_vertex}, {"position", vec(e.source_position)}};
+      m["target"] = {{"vertex", idx(spec.target.vertex)}, {"welded", e.target_vertex}, {"position", vec(e.target_position)}};
+      m["residual"] = e.residual;
+      m["flagged"] = e.flagged();
+      m["outlier"] = e.outlier;
+      m["duplicate_of"] = idx(e.duplicate_of);
+      m["conflict_with"] = idx(e.conflict_with);
+      m["shares_target_with"] = idx(e.shares_target_with);
+      m["near_duplicate_of"] = idx(e.near_duplicate_of);
+      list.push_back(std::move(m));
+    }
+    j["entries"] = std::move(list);
+    if (no_fit_) {
+      j["fit"] = nullptr;
+    } else if (fit_ok) {
+      j["fit"] = {{"ok", true},
+                  {"mean_distance", fr.mean_distance},
+                  {"max_distance", fr.max_distance},
+                  {"flipped_triangles", fr.flipped_triangles},
+                  {"pairs", fr.pairs},
+                  {"source_unmatched", fr.source_unmatched},
+                  {"target_fallback", fr.target_fallback}};
+    } else {
+      j["fit"] = {{"ok", false}, {"error", fit_error}};
+    }
+    j["status"] = flagged ? "flagged" : "ok";
+    std::cout << j.dump(1) << "\n";
+  } else {
+    std::ostringstream o;
+    o << "markers " << markers_file_ << ": " << c.entries.size() << " (" << c.distinct << " distinct), "
+      << "similarity scale " << fmt("%.4g", c.scale) << "\n";
+    o << "residuals after the similarity pre-alignment, in target bbox diagonals (" << fmt("%.4g", c.target_diagonal)
+      << "): median " << fmt("%.4f", c.median_residual) << ", rms " << fmt("%.4f", c.rms_residual) << ", max "
+      << fmt("%.4f", c.max_residual) << "; outlier above " << fmt("%.4f", c.outlier_limit) << " ("
+      << fmt("%g", opt.outlier_factor) << " x median)\n";
+    o << "  #  name                 source (vertex: x y z)                       target (vertex: x y z)"
+         "                       residual  flags\n";
+    for (const MarkerCheckEntry& e : c.entries) {
+      const MarkerSpec& spec = file.markers[e.index];
+      auto end = [&](int orig, int welded, const Eigen::Vector3d& p) {
+        char b[96];
+        std::snprintf(b, sizeof b, "%7s: %10.5g %10.5g %10.5g", orig >= 0 ? std::to_string(orig).c_str() : "pos",
+                      p.x(), p.y(), p.z());
+        (void)welded;
+        return std::string(b);
+      };
+      char head[64];
+      std::snprintf(head, sizeof head, "%3d  %-20.20s ", e.index, e.name.c_str());
+      o << head << end(spec.source.vertex, e.source_vertex, e.source_position) << "   "
+        << end(spec.target.vertex, e.target_vertex, e.target_position) << "   " << fmt("%8.4f", e.residual) << "  "
+        << flags_text(e) << "\n";
+    }
+    o << "flagged: " << c.flagged() << " (" << c.outliers << " outliers, " << c.duplicates << " duplicates, "
+      << c.conflicts << " conflicting, " << c.shared_targets << " sharing a target vertex, " << c.near_duplicates
+      << " near-duplicates)\n";
+    if (no_fit_)
+      o << "fit: skipped (--no-fit)\n";
+    else if (fit_ok)
+      o << "fit: mean distance " << fmt("%.5f", fr.mean_distance) << ", max " << fmt("%.5f", fr.max_distance)
+        << " (target bbox diagonals), " << fr.flipped_triangles << " flipped triangles, " << fr.pairs << " pairs, "
+        << fr.source_unmatched << " source triangles unmatched, " << fr.target_fallback << " target fallbacks\n";
+    else
+      o << "fit: FAILED: " << fit_error << "\n";
+    std::cout << o.str();
+  }
+  return strict_ && flagged ? kExitMarkersFlagged : 0;
+}
+
+}  // namespace dtx::cli
