@@ -1,4 +1,4 @@
-#include "read/memory_budget.h"
+#include "memory_budget.h"
 
 #include <cstdio>
 #include <vector>

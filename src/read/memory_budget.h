@@ -6,7 +6,7 @@
 #include <string>
 
 #include "dtx/read.h"
-#include "read/tinygltf.h"
+#include "tinygltf.h"
 
 namespace dtx {
 

@@ -1,4 +1,4 @@
-#include "write/check_finite.h"
+#include "check_finite.h"
 
 #include <cfloat>
 #include <cmath>

@@ -3,7 +3,7 @@
 
 #include <string>
 
-#include "read/tinygltf.h"
+#include "tinygltf.h"
 
 namespace dtx {
 
