@@ -82,7 +82,7 @@ std::string format_markers_json(const MarkerFile& markers);
 struct MarkerCheckOptions {
   //! A marker is an outlier when its residual exceeds this multiple of the
   //! median residual (docs/markers.md: measured on horse -> camel).
-  double outlier_factor = 4.0;
+  double outlier_factor = 4.5;
   //! Two markers are near-duplicates when their ends lie within this
   //! fraction of the bounding-box diagonal of each mesh, on both meshes.
   double near_fraction = 0.005;

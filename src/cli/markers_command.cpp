@@ -55,6 +55,8 @@ std::string fmt(const char* f, double a, double b = 0, double c = 0) {
 MarkersCommand::MarkersCommand(CLI::App& app) {
   markers_ = app.add_subcommand("markers", "check marker files and convert between their formats (docs/markers.md)");
   markers_->require_subcommand(1);
+  markers_->footer("Example:\n  dtx markers check horse.obj camel.obj --markers horse-camel.cons\n"
+                   "  dtx markers convert markers.yaml -o markers.cons");
   check_ = markers_->add_subcommand("check", "list each marker's positions and residual after the similarity "
                                              "pre-alignment, flag outliers and duplicates, print the fit figures")
                ->footer("Example:\n  dtx markers check horse.obj camel.obj --markers horse-camel.cons --strict\n"
@@ -68,7 +70,7 @@ MarkersCommand::MarkersCommand(CLI::App& app) {
   check_->add_flag("--strict", strict_, "exit 12 when any marker is flagged");
   check_->add_flag("--no-fit", no_fit_, "skip the correspondence fit (residuals and flags only)");
   check_->add_option("--outlier-factor", outlier_factor_,
-                     "outlier: residual above this multiple of the median residual (default 4)")
+                     "outlier: residual above this multiple of the median residual (default 4.5)")
       ->check(CLI::PositiveNumber);
   check_->add_option("--near", near_,
                      "near-duplicates: both ends within this fraction of each mesh's bbox diagonal (default 0.005)")

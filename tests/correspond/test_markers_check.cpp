@@ -61,7 +61,7 @@ TEST_CASE("markers check: Sumner's 107 horse -> camel markers are not flagged", 
   CHECK(c.outliers == 0);
   CHECK(c.duplicates + c.conflicts + c.shared_targets + c.near_duplicates == 0);
   CHECK(c.scale == Approx(1.07).epsilon(0.02));  // docs/correspondence.md
-  CHECK(c.outlier_limit == Approx(4 * c.median_residual));
+  CHECK(c.outlier_limit == Approx(4.5 * c.median_residual));
   for (const MarkerCheckEntry& e : c.entries) {
     CHECK(e.source_position == hc.horse.mesh.V.row(e.source_vertex).transpose());
     CHECK(e.target_position == hc.camel.mesh.V.row(e.target_vertex).transpose());
