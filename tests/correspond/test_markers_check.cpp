@@ -105,7 +105,12 @@ TEST_CASE("markers check: duplicates, conflicts, shared targets and near-duplica
   d.minCoeff(&other);  // the horse vertex nearest marker 2's: a near-duplicate sharing marker 2's target
   shared.source.position = hc.horse.mesh.V.row(other).transpose();
   f.markers.push_back(shared);
-  const MarkerCheck c = check_markers(f, hc.horse, hc.camel);
+  // The horse's vertices are about 0.008 of its diagonal apart, more than the
+  // default near fraction (0.005); Sumner's closest two markers are 0.0157
+  // apart on both meshes, so 0.012 still leaves them alone.
+  MarkerCheckOptions opt;
+  opt.near_fraction = 0.012;
+  const MarkerCheck c = check_markers(f, hc.horse, hc.camel, opt);
   REQUIRE(c.entries.size() == 110);
   CHECK(c.distinct == 108);
   CHECK(c.entries[107].duplicate_of == 0);
