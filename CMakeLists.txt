@@ -76,7 +76,7 @@ set(DTX_WARNINGS -Wall -Wextra -Wno-unused-parameter)
 # include>, each with its reason; the include check allows exactly these and
 # fails on one that is no longer used.
 # (none: write and read share tinygltf through the internal library src/gltf)
-set(DTX_PRIVATE_INCLUDE_EXCEPTIONS)
+set(DTX_PRIVATE_INCLUDE_EXCEPTIONS read:core correspond:core batch:core)  # src/core/json_unique.h
 
 set_property(GLOBAL PROPERTY DTX_LIBRARIES "")
 function(dtx_stage name)
@@ -162,7 +162,7 @@ if(DTX_BUILD_CLI)
   set_target_properties(dtx_cli PROPERTIES OUTPUT_NAME dtx)
   target_include_directories(dtx_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src/cli)
   target_compile_options(dtx_cli PRIVATE ${DTX_WARNINGS})
-  set(_cli_deps batch read core)
+  set(_cli_deps batch correspond prepare sample read core)
   list(TRANSFORM _cli_deps PREPEND dtx_ OUTPUT_VARIABLE _deps)
   target_link_libraries(dtx_cli PRIVATE ${_deps} CLI11::CLI11 nlohmann_json::nlohmann_json)
   string(REPLACE ";" "\",\"" _d "${_cli_deps}")
