@@ -7,6 +7,8 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <type_traits>
+#include <variant>
 #include <vector>
 
 #include "dtx/diagnostics.h"
@@ -41,6 +43,24 @@ struct RetargetSettings {
 //! Validates option values and combinations. \throw UsageError
 void validate(const RetargetSettings& settings);
 
+//! One named figure of a report: an integer where it counts things
+//! (frames, clips, triangles), a real where it measures (distances, seconds).
+//! The type follows the value assigned: `counts["clips"] = n` stays an integer.
+class Figure {
+ public:
+  Figure() = default;
+  template <class T, std::enable_if_t<std::is_integral_v<T>, int> = 0>
+  Figure(T v) : value_(static_cast<long long>(v)) {}  // NOLINT(google-explicit-constructor)
+  template <class T, std::enable_if_t<std::is_floating_point_v<T>, int> = 0>
+  Figure(T v) : value_(static_cast<double>(v)) {}  // NOLINT(google-explicit-constructor)
+  bool is_integer() const { return std::holds_alternative<long long>(value_); }
+  long long integer() const { return is_integer() ? std::get<long long>(value_) : static_cast<long long>(real()); }
+  double real() const { return is_integer() ? static_cast<double>(std::get<long long>(value_)) : std::get<double>(value_); }
+
+ private:
+  std::variant<long long, double> value_{0LL};
+};
+
 //! Timings, counts and file facts of one run, for `--report`.
 struct RunReport {
   struct Input {
@@ -49,7 +69,7 @@ struct RunReport {
   std::vector<Input> inputs;
   std::vector<std::string> outputs;
   std::vector<std::pair<std::string, double>> timings;  //!< phase, seconds (in order)
-  std::map<std::string, double> counts;                 //!< named figures
+  std::map<std::string, Figure> counts;                 //!< named figures
   std::vector<std::string> warnings;
   void time(const std::string& phase, double seconds) { timings.emplace_back(phase, seconds); }
 };
@@ -72,10 +92,11 @@ RunReport correspond(const CorrespondSettings& settings, Diagnostics& diag);
 
 struct PreviewSettings {
   std::string file;    //!< animated glTF to render (typically dtx's output)
-  std::string source;  //!< optional: source animation drawn beside it
+  std::string source;  //!< optional: source drawn beside it (glTF clip, or a reference mesh with source_frames)
+  std::vector<std::string> source_frames;  //!< posed meshes of a static source, in frame order (as for retarget)
   std::string output;  //!< .png
-  std::vector<int> frames;  //!< frame indices into the first clip; empty = up to 12 spread evenly
-  std::string animation;    //!< clip name or index; empty = first
+  std::vector<int> frames;  //!< frame indices into the chosen clip; empty = up to 12 spread evenly
+  std::string animation;    //!< clip name or index, in the file and in a glTF source; empty = first
   int width = 320, height = 240;  //!< per panel
 };
 RunReport preview(const PreviewSettings& settings, Diagnostics& diag);

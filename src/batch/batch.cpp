@@ -9,6 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "batch/report_json.h"
 #include "dtx/atomic_file.h"
 #include "dtx/batch.h"
 #include "dtx/error.h"
@@ -143,21 +144,23 @@ std::vector<JobResult> run_batch(const std::string& manifest_path, const std::ve
       r.name = job.name;
       r.output = job.settings.output;
       const auto t0 = std::chrono::steady_clock::now();
+      Diagnostics job_diag([&](const std::string& w) { diag.warn(job.name + ": " + w); });
       try {
         Diagnostics::check_interrupt();
         validate(job.settings);
         const std::string hash = job_hash(job.settings);
         if (options.resume && up_to_date(job.settings, hash)) {
           r.status = "skipped";
+        } else if (options.dry_run) {
+          r.status = "planned";
         } else {
-          Diagnostics job_diag([&](const std::string& w) { diag.warn(job.name + ": " + w); });
-          retarget(job.settings, job_diag, shared.get());
+          r.counts = retarget(job.settings, job_diag, shared.get()).counts;
           const json stamp = {{"job", hash}, {"output", hash_file(job.settings.output)}};
           write_file_atomic(stamp_path(job.settings.output), stamp.dump() + "\n");
           r.status = "ok";
         }
       } catch (const Error& e) {
-        r.status = "failed";
+        r.status = e.kind() == ErrorKind::Interrupted ? "interrupted" : "failed";
         r.error = e.what();
         r.exit_code = static_cast<int>(e.kind());
       } catch (const std::exception& e) {
@@ -165,8 +168,9 @@ std::vector<JobResult> run_batch(const std::string& manifest_path, const std::ve
         r.error = std::string("internal: ") + e.what();
         r.exit_code = 1;
       }
+      r.warnings = job_diag.warnings();
       r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      diag.progress("batch jobs", ++finished, static_cast<long>(jobs.size()));
+      if (!options.dry_run) diag.progress("batch jobs", ++finished, static_cast<long>(jobs.size()));
     }
   };
   std::vector<std::thread> pool;
@@ -178,7 +182,8 @@ std::vector<JobResult> run_batch(const std::string& manifest_path, const std::ve
     json list = json::array();
     int failed = 0;
     for (const JobResult& r : results) {
-      json jr = {{"name", r.name}, {"output", r.output}, {"status", r.status}, {"seconds", r.seconds}};
+      json jr = {{"name", r.name},     {"output", r.output},  {"status", r.status},
+                 {"seconds", r.seconds}, {"counts", detail::counts_json(r.counts)}, {"warnings", r.warnings}};
       if (!r.error.empty()) jr["error"] = r.error, jr["exit_code"] = r.exit_code;
       list.push_back(jr);
       failed += r.status == "failed";
@@ -190,7 +195,7 @@ std::vector<JobResult> run_batch(const std::string& manifest_path, const std::ve
                       {"manifest_hash", hash_or_missing(manifest_path)},
                       {"shard", {{"index", options.shard_index}, {"count", options.shard_count}}},
                       {"parallel_jobs", workers},
-                      {"status", failed ? "failed" : "ok"},
+                      {"status", Diagnostics::stop_requested() ? "interrupted" : failed ? "failed" : "ok"},
                       {"total_seconds",
                        std::chrono::duration<double>(std::chrono::steady_clock::now() - t_batch).count()},
                       {"jobs", list},

@@ -1,3 +1,5 @@
+#include <glob.h>
+
 #include <filesystem>
 #include <set>
 
@@ -36,6 +38,20 @@ std::vector<std::string> string_list(const json& v, const std::string& where) {
   return out;
 }
 
+// A path with * ? or [ is a pattern (glob(7)): its matches, sorted by name, in
+// place of it; a pattern that matches nothing is an error, not an empty list.
+std::vector<std::string> expand(const std::string& path, const std::string& where) {
+  if (path.find_first_of("*?[") == std::string::npos) return {path};
+  glob_t g{};
+  const int rc = ::glob(path.c_str(), GLOB_ERR, nullptr, &g);
+  std::vector<std::string> out;
+  for (std::size_t i = 0; rc == 0 && i < g.gl_pathc; ++i) out.emplace_back(g.gl_pathv[i]);
+  ::globfree(&g);
+  if (rc == GLOB_NOMATCH || (rc == 0 && out.empty())) throw InputError(where + ": pattern " + path + " matches no file");
+  if (rc != 0) throw InputError(where + ": cannot expand pattern " + path + " (unreadable folder)");
+  return out;
+}
+
 // Applies one option, named as the `dtx retarget` flag without dashes.
 void apply(RetargetSettings& s, const std::string& key, const json& v, const fs::path& base,
            const std::string& where) {
@@ -63,7 +79,8 @@ void apply(RetargetSettings& s, const std::string& key, const json& v, const fs:
   else if (key == "fitted") s.fitted = resolve(base, str());
   else if (key == "source-frames") {
     s.source_frames.clear();
-    for (const auto& f : string_list(v, at)) s.source_frames.push_back(resolve(base, f));
+    for (const auto& f : string_list(v, at))
+      for (auto& m : expand(resolve(base, f), at)) s.source_frames.push_back(std::move(m));
   } else if (key == "animation") s.animations = string_list(v, at);
   else if (key == "source-node") s.source_nodes = string_list(v, at);
   else if (key == "target-node") s.target_nodes = string_list(v, at);

@@ -171,7 +171,7 @@ Frames gather_frames(const RetargetSettings& s, const Side& src, Diagnostics& di
       if (!an.channels.empty()) fr.weight_animations.push_back(std::move(an));
     }
     fr.default_weights = a.meshes[mesh].weights;
-    report.counts["morph_targets"] = static_cast<double>(n);
+    report.counts["morph_targets"] = n;
     return fr;
   }
   if (anims.empty()) throw InputError(s.source + ": has no animation to transfer (and no --source-frames given)");
@@ -203,10 +203,10 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
   Side tgt = detail::load_side(s.target, s.target_nodes, /*animated_default=*/false, diag);
   report.inputs.push_back({"source", s.source, hash_file(s.source)});
   report.inputs.push_back({"target", s.target, hash_file(s.target)});
-  report.counts["source_vertices"] = static_cast<double>(src.welded.mesh.V.rows());
-  report.counts["source_triangles"] = static_cast<double>(src.welded.mesh.F.rows());
-  report.counts["target_vertices"] = static_cast<double>(tgt.welded.mesh.V.rows());
-  report.counts["target_triangles"] = static_cast<double>(tgt.welded.mesh.F.rows());
+  report.counts["source_vertices"] = src.welded.mesh.V.rows();
+  report.counts["source_triangles"] = src.welded.mesh.F.rows();
+  report.counts["target_vertices"] = tgt.welded.mesh.V.rows();
+  report.counts["target_triangles"] = tgt.welded.mesh.F.rows();
   const MeshReport ta = analyze(tgt.welded.mesh);
   report.counts["target_components"] = ta.components;
   report.counts["target_degenerate_triangles"] = ta.degenerate_triangles;
@@ -246,7 +246,7 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
       CorrespondResult r = s.cache_dir.empty()
                                ? correspond(src.welded.mesh, tgt.welded.mesh, markers, co, &diag)
                                : load_or_compute(s.cache_dir, src.welded.mesh, tgt.welded.mesh, markers, co, &diag);
-      report.counts["pairs"] = static_cast<double>(r.pairs.size());
+      report.counts["pairs"] = r.pairs.size();
       report.counts["fit_mean_distance"] = r.report.mean_distance;
       report.counts["fit_max_distance"] = r.report.max_distance;
       report.counts["flipped_triangles"] = r.report.flipped_triangles;
@@ -265,7 +265,7 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
                                 "; source and target differ in topology: give --markers or --correspondence");
     }
   }
-  report.counts["pairs"] = static_cast<double>(corr->size());
+  report.counts["pairs"] = corr->size();
   report.time("correspond", sw.lap());
 
   // transfer: factor once per (target, correspondence, pins)
@@ -311,10 +311,10 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
       frames += static_cast<long>(c.frames.size());
     }
   }
-  report.counts["frames"] = static_cast<double>(frames);
+  report.counts["frames"] = frames;
   report.counts["source_flipped_triangles_max"] = src_flipped;
   report.counts["target_flipped_triangles_max"] = tgt_flipped;
-  report.counts["clips"] = static_cast<double>(fr.targets_mode ? fr.weight_animations.size() : fr.clips.size());
+  report.counts["clips"] = fr.targets_mode ? fr.weight_animations.size() : fr.clips.size();
   report.time("transfer", sw.lap());
 
   // write
@@ -363,13 +363,13 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
   }
   const WriteStats ws = write_gltf(s.output, tgt.asset, tgt.scene, content, wo, diag);
   report.outputs.push_back(s.output);
-  report.counts["output_bytes"] = static_cast<double>(ws.bytes);
-  report.counts["morph_targets_written"] = static_cast<double>(ws.morph_targets);
+  report.counts["output_bytes"] = ws.bytes;
+  report.counts["morph_targets_written"] = ws.morph_targets;
   report.counts["sparse_accessors"] = ws.sparse_accessors;
   if (s.max_error > 0) {
     report.counts["basis_size"] = ws.basis_size;
     report.counts["basis_error"] = ws.basis_error;
-    report.counts["bytes_saved"] = static_cast<double>(ws.bytes_saved);
+    report.counts["bytes_saved"] = ws.bytes_saved;
   }
   report.time("write", sw.lap());
   return report;
@@ -407,7 +407,7 @@ RunReport correspond(const CorrespondSettings& s, Diagnostics& diag) {
   }
   report.time("write", sw.lap());
   report.counts["markers"] = cr.markers;
-  report.counts["pairs"] = static_cast<double>(cr.pairs);
+  report.counts["pairs"] = cr.pairs;
   report.counts["source_unmatched"] = cr.source_unmatched;
   report.counts["target_fallback"] = cr.target_fallback;
   report.counts["fit_mean_distance"] = cr.mean_distance;

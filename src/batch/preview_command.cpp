@@ -41,6 +41,28 @@ Animated load_animated(const std::string& path, const std::string& animation, bo
   return out;
 }
 
+// A reference mesh and its posed meshes (the --source-frames of retarget),
+// one frame each at 30 fps, the rate retarget gives them.
+Animated load_pose_sequence(const std::string& reference, const std::vector<std::string>& poses, Diagnostics& diag) {
+  Animated out;
+  out.scene = scene_mesh(read_asset(reference, diag), MeshSelection{});
+  for (std::size_t i = 0; i < poses.size(); ++i) {
+    const TriMesh m = read_mesh(poses[i], diag);
+    if (m.V.rows() != out.scene.mesh.V.rows())
+      throw InputError(poses[i] + ": has " + std::to_string(m.V.rows()) + " vertices, the reference " + reference +
+                       " has " + std::to_string(out.scene.mesh.V.rows()));
+    out.clip.times.push_back(static_cast<double>(i) / 30.0);
+    out.clip.frames.push_back(m.V);
+  }
+  return out;
+}
+
+bool is_static(const Clip& clip) {
+  for (const Points& f : clip.frames)
+    if ((f - clip.frames.front()).cwiseAbs().maxCoeff() > 0) return false;
+  return true;
+}
+
 }  // namespace
 
 RunReport preview(const PreviewSettings& s, Diagnostics& diag) {
@@ -52,9 +74,24 @@ RunReport preview(const PreviewSettings& s, Diagnostics& diag) {
   const Animated target = load_animated(s.file, s.animation, false, diag);
   report.inputs.push_back({"file", s.file, hash_file(s.file)});
   Animated source;
+  if (!s.source_frames.empty() && s.source.empty())
+    throw UsageError("--source-frames goes with --source, the reference mesh they pose");
   if (!s.source.empty()) {
-    source = load_animated(s.source, "", true, diag);
+    if (!s.source_frames.empty()) {
+      if (!detail::is_static_mesh(s.source))
+        throw UsageError("--source-frames goes with a static reference mesh (OBJ/PLY/OFF/STL) as --source, not " +
+                         s.source);
+      source = load_pose_sequence(s.source, s.source_frames, diag);
+    } else {
+      source = load_animated(s.source, s.animation, true, diag);
+    }
     report.inputs.push_back({"source", s.source, hash_file(s.source)});
+    for (const auto& f : s.source_frames) report.inputs.push_back({"source-frame", f, hash_file(f)});
+    if (is_static(source.clip))
+      diag.warn("--source " + s.source + ": does not move" +
+                (s.source_frames.empty() ? std::string(" (no animation; give its poses with --source-frames)")
+                                         : std::string(" (every --source-frames pose is the same)")) +
+                ", every panel shows it at rest");
   }
   report.time("read+sample", sw.lap());
 
@@ -98,7 +135,7 @@ RunReport preview(const PreviewSettings& s, Diagnostics& diag) {
   write_png(s.output, render_sheet(cells, so));
   report.time("render", sw.lap());
   report.outputs.push_back(s.output);
-  report.counts["frames"] = static_cast<double>(frames.size());
+  report.counts["frames"] = frames.size();
   return report;
 }
 

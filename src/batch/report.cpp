@@ -3,11 +3,18 @@
 
 #include <nlohmann/json.hpp>
 
+#include "batch/report_json.h"
 #include "dtx/atomic_file.h"
 #include "dtx/pipeline.h"
 #include "dtx/version.h"
 
 namespace dtx {
+
+nlohmann::json detail::counts_json(const std::map<std::string, Figure>& counts) {
+  nlohmann::json out = nlohmann::json::object();
+  for (const auto& [name, f] : counts) out[name] = f.is_integer() ? nlohmann::json(f.integer()) : nlohmann::json(f.real());
+  return out;
+}
 
 void write_report(const std::string& path, const std::string& command, const RunReport& r,
                   const std::string& status, const std::string& error) {
@@ -32,7 +39,7 @@ void write_report(const std::string& path, const std::string& command, const Run
               {"outputs", r.outputs},
               {"timings", timings},
               {"total_seconds", total},
-              {"counts", r.counts},
+              {"counts", detail::counts_json(r.counts)},
               {"warnings", r.warnings}};
   if (!error.empty()) doc["error"] = error;
   write_file_atomic(path, doc.dump(2) + "\n");

@@ -4,8 +4,10 @@
 #include <CLI/CLI.hpp>
 
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 #include <sstream>
 #include <unistd.h>
@@ -25,7 +27,20 @@ namespace {
 constexpr int kExitBatchFailures = 9;
 constexpr int kExitInternal = 1;
 
+// Set while `dtx batch` runs: the first signal only asks the jobs to stop, so
+// that the batch report is still written (status "interrupted"); a second one
+// leaves at once.
+volatile std::sig_atomic_t g_soft_stop = 0;
+volatile std::sig_atomic_t g_signal = 0;
+
 extern "C" void on_signal(int sig) {
+  if (g_soft_stop && g_signal == 0) {
+    g_signal = sig;
+    dtx::Diagnostics::request_stop();
+    const char msg[] = "dtx: interrupted, stopping the jobs and writing the report (again to quit at once)\n";
+    [[maybe_unused]] ssize_t n = ::write(STDERR_FILENO, msg, sizeof msg - 1);
+    return;
+  }
   // Async-signal-safe: remove temporaries (no partial outputs), then leave.
   dtx::remove_pending_temporaries();
   dtx::Diagnostics::request_stop();
@@ -66,6 +81,48 @@ void add_retarget_options(CLI::App* c, dtx::RetargetSettings& s) {
       ->check(CLI::NonNegativeNumber);
 }
 
+std::string human_bytes(double b) {
+  char buf[32];
+  if (b < 1024)
+    std::snprintf(buf, sizeof buf, "%.0f B", b);
+  else if (b < 1024 * 1024)
+    std::snprintf(buf, sizeof buf, "%.1f KiB", b / 1024);
+  else
+    std::snprintf(buf, sizeof buf, "%.1f MiB", b / (1024 * 1024));
+  return buf;
+}
+
+// The one line a successful run prints (unless -q): what was written, its
+// size, how many frames, how long it took.
+std::string summary_line(const dtx::RunReport& r, double seconds) {
+  std::string line = r.outputs.empty() ? std::string("done") : r.outputs.back();
+  std::vector<std::string> parts;
+  double bytes = -1;
+  if (auto it = r.counts.find("output_bytes"); it != r.counts.end()) {
+    bytes = it->second.real();
+  } else if (!r.outputs.empty()) {
+    std::error_code ec;
+    const auto size = std::filesystem::file_size(r.outputs.back(), ec);
+    if (!ec) bytes = static_cast<double>(size);
+  }
+  if (bytes >= 0) parts.push_back(human_bytes(bytes));
+  auto count = [&](const char* key, const char* one, const char* many) {
+    if (auto it = r.counts.find(key); it != r.counts.end()) {
+      const long long n = it->second.integer();
+      parts.push_back(std::to_string(n) + " " + (n == 1 ? one : many));
+    }
+  };
+  count("frames", "frame", "frames");
+  count("clips", "clip", "clips");
+  count("pairs", "triangle pair", "triangle pairs");
+  char t[32];
+  std::snprintf(t, sizeof t, "%.2f s", seconds);
+  parts.emplace_back(t);
+  line += ":";
+  for (std::size_t i = 0; i < parts.size(); ++i) line += (i ? ", " : " ") + parts[i];
+  return line;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -77,6 +134,8 @@ int main(int argc, char** argv) {
                "  dtx retarget horse.obj camel.obj --source-frames horse-*.obj --markers horse-camel.cons -o camel.glb"};
   app.set_version_flag("--version", std::string("dtx ") + dtx::version());
   app.require_subcommand(1);
+  // Global flags are accepted after the subcommand too (`dtx retarget ... -q`).
+  app.fallthrough();
   bool quiet = false, verbose = false;
   app.add_flag("-q,--quiet", quiet, "no progress or warnings on stderr");
   app.add_flag("-v,--verbose", verbose, "more detail on stderr");
@@ -124,6 +183,7 @@ int main(int argc, char** argv) {
   batch->add_option("--shard", shard, "run shard I/N of the jobs, or 'auto' from SLURM_ARRAY_TASK_ID/COUNT or JOB_COMPLETION_INDEX");
   batch->add_option("--shard-count", shard_count_hint, "shard count for --shard auto with JOB_COMPLETION_INDEX (Kubernetes)");
   batch->add_option("--report", report_path, "write a JSON report of every job");
+  batch->add_flag("--dry-run", bo.dry_run, "list the jobs of this shard and their outputs without running them");
 
   dtx::PreviewSettings ps;
   std::string frames_list, size;
@@ -131,10 +191,11 @@ int main(int argc, char** argv) {
                       ->footer("Example:\n  dtx preview camel.glb --source horse.glb --frames 0,3,6,9 --size 320x240 -o sheet.png");
   preview->add_option("FILE", ps.file, "animated glTF (e.g. a dtx output)")->required();
   preview->add_option("-o,--output", ps.output, "PNG to write")->required();
-  preview->add_option("--source", ps.source, "source animation drawn beside each frame");
+  preview->add_option("--source", ps.source, "source drawn beside each frame: an animated glTF, or a reference mesh with --source-frames");
+  preview->add_option("--source-frames", ps.source_frames, "posed meshes of a static --source, in frame order");
   preview->add_option("--frames", frames_list, "comma-separated frame indices (default: up to 12 spread evenly)");
   preview->add_option("--size", size, "panel size WxH (default 320x240)");
-  preview->add_option("--animation", ps.animation, "clip by name or index (default: first)");
+  preview->add_option("--animation", ps.animation, "clip by name or index, in FILE and in a glTF --source (default: first)");
   preview->add_option("--report", report_path, "write a JSON report");
 
   try {
@@ -149,6 +210,7 @@ int main(int argc, char** argv) {
                         [&](std::string_view phase, long done, long total) { progress.update(phase, done, total); });
   std::string command = app.get_subcommands().front()->get_name();
   dtx::RunReport report;
+  const auto t_start = std::chrono::steady_clock::now();
   try {
     if (*inspect) {
       const auto t0 = std::chrono::steady_clock::now();
@@ -159,8 +221,8 @@ int main(int argc, char** argv) {
       else
         std::cout << dtx::cli::inspect_text(asset);
       report.inputs.push_back({"file", inspect_file, dtx::hash_file(inspect_file)});
-      report.counts["meshes"] = static_cast<double>(asset.meshes.size());
-      report.counts["animations"] = static_cast<double>(asset.animations.size());
+      report.counts["meshes"] = asset.meshes.size();
+      report.counts["animations"] = asset.animations.size();
     } else if (*retarget) {
       report = dtx::retarget(rs, diag);
     } else if (*correspond) {
@@ -181,11 +243,13 @@ int main(int argc, char** argv) {
       report = dtx::preview(ps, diag);
     } else if (*batch) {
       if (!shard.empty()) dtx::parse_shard(shard, shard_count_hint, bo);
-      bo.report = report_path;
+      bo.report = bo.dry_run ? std::string() : report_path;
       const auto jobs = dtx::read_manifest(manifest);
+      g_soft_stop = 1;
       const auto results = dtx::run_batch(manifest, jobs, bo, diag);
+      g_soft_stop = 0;
       progress.finish();
-      int failed = 0, done = 0, skipped = 0;
+      int failed = 0, done = 0, skipped = 0, planned = 0, interrupted = 0;
       for (const auto& r : results) {
         std::cout << r.status << "\t" << r.name << "\t" << r.output;
         if (!r.error.empty()) std::cout << "\t" << r.error;
@@ -193,11 +257,21 @@ int main(int argc, char** argv) {
         failed += r.status == "failed";
         done += r.status == "ok";
         skipped += r.status == "skipped";
+        planned += r.status == "planned";
+        interrupted += r.status == "interrupted";
       }
-      std::cout << done << " done, " << skipped << " skipped, " << failed << " failed\n";
+      if (bo.dry_run)
+        std::cout << planned << " to run, " << skipped << " up to date, " << failed << " invalid (dry run)\n";
+      else
+        std::cout << done << " done, " << skipped << " skipped, " << failed << " failed"
+                  << (interrupted ? ", " + std::to_string(interrupted) + " interrupted" : std::string()) << "\n";
+      if (g_signal) return 128 + g_signal;
       return failed ? kExitBatchFailures : 0;
     }
     progress.finish();
+    if (!quiet && !*inspect)
+      std::cout << summary_line(report, std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count())
+                << "\n";
     report.warnings = diag.warnings();
     if (!report_path.empty()) dtx::write_report(report_path, command, report, "ok");
     return 0;
