@@ -38,7 +38,34 @@ struct RetargetSettings {
   double max_error = 0;                    //!< relative to bbox diagonal; 0 = one target per frame
   bool keep_target_rig = false;
   double threshold = 0;                    //!< compatible-triangle threshold, mean target edge lengths; 0 = default (1)
+  std::string orientation = "auto";        //!< auto | identity | fitted: gradient rotation (docs/transfer.md)
+  //! Quality gate: fail (QualityError, no output) when the fit's mean distance
+  //! (fraction of the target's bbox diagonal) exceeds this; < 0 = no limit.
+  double max_fit_distance = -1;
+  //! Quality gate: fail when a transferred frame folds more target triangles than this; < 0 = no limit.
+  int max_folds = -1;
+  bool force = false;                      //!< allow outputs that are inputs or other outputs
+  double max_memory = 0;                   //!< bytes the decoded work may take; 0 = kDefaultMaxMemory
 };
+
+//! Warning levels of the quality gate (docs/transfer.md, "Quality gate"):
+//! good markers give a mean fit distance of 0.0011-0.0016 of the diagonal,
+//! markers in the wrong axes 0.008.
+inline constexpr double kWarnFitDistance = 0.004;
+//! A frame folding more than the source's own worst frame plus this fraction
+//! of the target's triangles (at least kWarnFoldsMin) is warned about.
+inline constexpr double kWarnFoldsFraction = 0.005;
+inline constexpr int kWarnFoldsMin = 10;
+
+//! Default memory budget of one job (8 GiB): the decoded vertices x
+//! instances x targets of each input, and the frames to transfer, are
+//! estimated before anything is allocated and refused above it (ResourceError).
+constexpr double kDefaultMaxMemory = 8.0 * 1024 * 1024 * 1024;
+
+//! Refuses, before any work, outputs that are inputs (or their buffers and
+//! images) or other outputs, unless settings.force, and outputs that cannot
+//! be written. `report` is the --report path, if any. \throw UsageError, WriteError
+void check_paths(const RetargetSettings& settings, const std::string& report = {});
 
 //! Validates option values and combinations. \throw UsageError
 void validate(const RetargetSettings& settings);
@@ -70,6 +97,7 @@ struct RunReport {
   std::vector<std::string> outputs;
   std::vector<std::pair<std::string, double>> timings;  //!< phase, seconds (in order)
   std::map<std::string, Figure> counts;                 //!< named figures
+  std::map<std::string, std::string> choices;           //!< named decisions (e.g. orientation)
   std::vector<std::string> warnings;
   void time(const std::string& phase, double seconds) { timings.emplace_back(phase, seconds); }
 };
@@ -86,7 +114,10 @@ struct CorrespondSettings {
   std::string source, target, markers, output, fitted;
   std::vector<std::string> source_nodes, target_nodes;
   double threshold = 0;
+  bool force = false;  //!< allow outputs that are inputs or other outputs
 };
+//! As check_paths for retarget. \throw UsageError, WriteError
+void check_paths(const CorrespondSettings& settings, const std::string& report = {});
 //! Computes a correspondence from markers and writes the cache file.
 RunReport correspond(const CorrespondSettings& settings, Diagnostics& diag);
 

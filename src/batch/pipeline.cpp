@@ -3,18 +3,21 @@
 
 #include "dtx/pipeline.h"
 
+#include <cmath>
 #include <filesystem>
 #include <functional>
 #include <future>
 #include <mutex>
+#include <optional>
 
-#include "batch/pipeline_util.h"
+#include "pipeline_util.h"
 #include "dtx/atomic_file.h"
 #include "dtx/correspond.h"
 #include "dtx/correspondence_cache.h"
 #include "dtx/error.h"
 #include "dtx/hash.h"
 #include "dtx/markers.h"
+#include "dtx/path_safety.h"
 #include "dtx/read.h"
 #include "dtx/transfer.h"
 #include "dtx/write.h"
@@ -63,8 +66,70 @@ class SharedWork {
 
 std::shared_ptr<SharedWork> make_shared_work() { return std::make_shared<SharedWork>(); }
 
+namespace {
+
+std::vector<PathRole> gltf_inputs(const std::string& role, const std::string& path) {
+  std::vector<PathRole> out{{role, path}};
+  for (const std::string& f : referenced_files(path)) out.push_back({role + " buffer/image", f});
+  return out;
+}
+
+// A .gltf output also writes <stem>.bin beside it.
+std::vector<PathRole> gltf_outputs(const std::string& role, const std::string& path) {
+  std::vector<PathRole> out{{role, path}};
+  if (detail::extension(path) == "gltf")
+    out.push_back({role + " buffer", (fs::path(path).parent_path() / (fs::path(path).stem().string() + ".bin")).string()});
+  return out;
+}
+
+void check_all(const std::vector<PathRole>& inputs, const std::vector<PathRole>& outputs, bool force) {
+  if (!force) check_outputs(inputs, outputs);
+  for (const PathRole& o : outputs) check_writable(o.path);
+}
+
+std::string report_target(const std::string& report) { return report == "-" ? std::string("/dev/stdout") : report; }
+
+}  // namespace
+
+void check_paths(const RetargetSettings& s, const std::string& report) {
+  std::vector<PathRole> in = gltf_inputs("SOURCE", s.source), t = gltf_inputs("TARGET", s.target);
+  in.insert(in.end(), t.begin(), t.end());
+  for (const auto& f : s.source_frames) in.push_back({"--source-frames", f});
+  in.push_back({"--markers", s.markers});
+  in.push_back({"--correspondence", s.correspondence});
+  in.push_back({"--pin", s.pins});
+  std::vector<PathRole> out = gltf_outputs("-o", s.output);
+  out.push_back({"--fitted", s.fitted});
+  out.push_back({"--frames-obj", s.frames_obj, true});
+  if (!report.empty() && report != "-") out.push_back({"--report", report_target(report)});
+  check_all(in, out, s.force);
+}
+
+void check_paths(const CorrespondSettings& s, const std::string& report) {
+  std::vector<PathRole> in = gltf_inputs("SOURCE", s.source), t = gltf_inputs("TARGET", s.target);
+  in.insert(in.end(), t.begin(), t.end());
+  in.push_back({"--markers", s.markers});
+  std::vector<PathRole> out{{"-o", s.output}, {"--fitted", s.fitted}};
+  if (!report.empty() && report != "-") out.push_back({"--report", report_target(report)});
+  check_all(in, out, s.force);
+}
+
 void validate(const RetargetSettings& s) {
   if (s.source.empty() || s.target.empty()) throw UsageError("retarget needs a SOURCE and a TARGET");
+  for (const auto& [role, p] : std::vector<std::pair<const char*, const std::string*>>{
+           {"SOURCE", &s.source}, {"TARGET", &s.target}, {"-o", &s.output}, {"--markers", &s.markers},
+           {"--correspondence", &s.correspondence}, {"--cache-dir", &s.cache_dir}, {"--pin", &s.pins},
+           {"--frames-obj", &s.frames_obj}, {"--fitted", &s.fitted}})
+    check_path_characters(*p, role);
+  for (const auto& f : s.source_frames) check_path_characters(f, "--source-frames");
+  if (!s.fitted.empty() && detail::extension(s.fitted) != "obj")
+    throw UsageError("--fitted " + s.fitted + ": the fitted mesh is written as OBJ and must end in .obj");
+  if (!s.fitted.empty() && !s.correspondence.empty())
+    throw UsageError("--fitted goes with --markers: a --correspondence file holds the triangle pairs, not the fitted "
+                     "mesh (write it with dtx correspond --fitted)");
+  if (!s.fitted.empty() && s.markers.empty())
+    throw UsageError("--fitted writes the source fitted onto the target from --markers; give --markers too");
+  if (s.max_memory < 0) throw UsageError("--max-memory must be >= 0");
   const std::string out_ext = detail::extension(s.output);
   if (out_ext != "glb" && out_ext != "gltf")
     throw UsageError("-o " + s.output + ": the output must end in .glb or .gltf");
@@ -85,6 +150,9 @@ void validate(const RetargetSettings& s) {
   if (s.max_error > 0 && s.mode == "targets")
     throw UsageError("--max-error builds a basis of frames; it does not apply to --mode targets");
   if (s.fps < 0 || s.max_error < 0 || s.threshold < 0) throw UsageError("--fps, --max-error, --threshold must be >= 0");
+  parse_orientation(s.orientation);
+  if (s.max_fit_distance >= 0 && s.markers.empty())
+    throw UsageError("--max-fit-distance limits the fit computed from --markers; give --markers too");
 }
 
 namespace {
@@ -165,7 +233,7 @@ Frames gather_frames(const RetargetSettings& s, const Side& src, Diagnostics& di
     }
     for (int ai : anims) {
       Animation an;
-      an.name = a.animations[ai].name;
+      an.name = a.animations[ai].name.empty() ? "animation_" + std::to_string(ai) : a.animations[ai].name;
       for (const Channel& c : a.animations[ai].channels)
         if (c.path == AnimPath::Weights && c.node >= 0 && a.nodes[c.node].mesh == mesh) an.channels.push_back(c);
       if (!an.channels.empty()) fr.weight_animations.push_back(std::move(an));
@@ -187,20 +255,118 @@ Frames gather_frames(const RetargetSettings& s, const Side& src, Diagnostics& di
   return fr;
 }
 
+// The writer stores key times as float32: refuse times it could not store
+// now, before the correspondence and the transfer, not after them.
+void check_key_times(const RetargetSettings& s, const Frames& fr) {
+  auto check = [&](const std::vector<double>& t, const std::string& what) {
+    for (std::size_t i = 0; i < t.size(); ++i)
+      if (!std::isfinite(t[i]) || (i > 0 && !(static_cast<float>(t[i]) > static_cast<float>(t[i - 1]))))
+        throw InputError(s.source + ": " + what + ": key " + std::to_string(i) + " at " + std::to_string(t[i]) +
+                         " s does not follow key " + std::to_string(i ? i - 1 : 0) +
+                         " in single precision (glTF key times are float32)");
+  };
+  for (const OutputClip& c : fr.clips) check(c.times, "clip '" + c.name + "'");
+  for (const Animation& a : fr.weight_animations)
+    for (const Channel& c : a.channels) check(c.input, "animation '" + a.name + "'");
+}
+
+std::string format_fraction(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.4g", x);
+  return buf;
+}
+
 std::string settings_key(double threshold) { return "threshold=" + std::to_string(threshold); }
+
+std::string format_bytes(double b) {
+  char t[32];
+  if (b >= 1 << 30)
+    std::snprintf(t, sizeof t, "%.1f GiB", b / (1 << 30));
+  else if (b >= 1 << 20)
+    std::snprintf(t, sizeof t, "%.0f MiB", b / (1 << 20));
+  else
+    std::snprintf(t, sizeof t, "%.0f KiB", b / 1024);
+  return t;
+}
+
+// Upper bound of the frames the selected clips give: key times (the union is
+// at most the sum of the channels' key counts) or duration x fps.
+double frame_count_bound(const RetargetSettings& s, const Side& src) {
+  if (!s.source_frames.empty()) return double(s.source_frames.size());
+  const Asset& a = src.asset;
+  double frames = 0;
+  for (int ai : detail::select_animations(a, s.animations)) {
+    double keys = 0, t0 = 0, t1 = 0;
+    bool first = true;
+    for (const Channel& c : a.animations[std::size_t(ai)].channels) {
+      keys += double(c.input.size());
+      if (c.input.empty()) continue;
+      t0 = first ? c.input.front() : std::min(t0, c.input.front());
+      t1 = first ? c.input.back() : std::max(t1, c.input.back());
+      first = false;
+    }
+    frames += s.fps > 0 ? std::floor((t1 - t0) * s.fps) + 2 : keys;
+  }
+  return frames;
+}
+
+// Frames are held in memory until written (source and target positions,
+// doubles, plus the output's float deltas); in frames mode the weights
+// animation holds frames x frames keys. Until frames are streamed, their
+// count is capped by the memory they would need.
+void check_frame_budget(const RetargetSettings& s, const Side& src, const Side& tgt, double budget) {
+  const double frames = frame_count_bound(s, src);
+  const double vs = double(src.scene.mesh.V.rows()), vt = double(tgt.scene.mesh.V.rows());
+  const double need = frames * (vs + 2 * vt) * 3 * sizeof(double) + frames * vt * 3 * sizeof(float) +
+                      (s.mode == "targets" ? 0.0 : frames * frames * sizeof(float));
+  if (need > budget) {
+    const double per = (vs + 2 * vt) * 3 * sizeof(double) + vt * 3 * sizeof(float);  // need = f*per (+ 4 f^2)
+    const double fit = s.mode == "targets" ? std::floor(budget / per)
+                                           : std::floor((-per + std::sqrt(per * per + 16 * budget)) / 8);
+    throw ResourceError(s.source + ": " + std::to_string(long(frames)) + " frames (onto " + s.target + ", " +
+                        std::to_string(long(vt)) + " vertices) would need about " + format_bytes(need) +
+                        ", above the memory budget of " + format_bytes(budget) +
+                        "; select fewer clips (--animation), sample at a lower --fps, or raise --max-memory" +
+                        (fit > 0 && fit < frames ? " (about " + std::to_string(long(fit)) + " frames fit)" : ""));
+  }
+}
 
 }  // namespace
 
 RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* shared) {
   validate(s);
+  check_paths(s);
   RunReport report;
   Stopwatch sw;
   std::shared_ptr<SharedWork> local;
   if (!shared) local = make_shared_work(), shared = local.get();
 
   // read + prepare
-  Side src = detail::load_side(s.source, s.source_nodes, /*animated_default=*/s.source_frames.empty(), diag);
-  Side tgt = detail::load_side(s.target, s.target_nodes, /*animated_default=*/false, diag);
+  ReadOptions ro;
+  ro.max_memory = s.max_memory > 0 ? s.max_memory : kDefaultMaxMemory;
+  Side src = detail::load_side(s.source, s.source_nodes, /*animated_default=*/s.source_frames.empty(), diag, ro);
+  Side tgt = detail::load_side(s.target, s.target_nodes, /*animated_default=*/false, diag, ro);
+  // Same file or same topology: the target takes the source's node set (the
+  // animated meshes), so a self-transfer needs no options; the target's other
+  // meshes are written as they are.
+  if (s.target_nodes.empty() && s.markers.empty() && s.correspondence.empty() && s.source_frames.empty() &&
+      !detail::is_static_mesh(s.target) && !detail::same_topology(src.scene, tgt.scene)) {
+    const std::vector<std::string> nodes = detail::scene_nodes(src);
+    bool present = true;
+    for (const std::string& n : nodes) {
+      const int i = std::stoi(n);
+      present = present && i < static_cast<int>(tgt.asset.nodes.size()) && tgt.asset.nodes[i].mesh >= 0;
+    }
+    if (present) {
+      MeshSelection sel;
+      sel.nodes = nodes;
+      SceneMesh narrowed = scene_mesh(tgt.asset, sel);
+      if (detail::same_topology(src.scene, narrowed)) {
+        tgt.scene = std::move(narrowed);
+        tgt.welded = weld(tgt.scene.mesh);
+      }
+    }
+  }
   report.inputs.push_back({"source", s.source, hash_file(s.source)});
   report.inputs.push_back({"target", s.target, hash_file(s.target)});
   report.counts["source_vertices"] = src.welded.mesh.V.rows();
@@ -213,8 +379,10 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
   report.counts["target_non_manifold_edges"] = ta.non_manifold_edges;
   report.time("read", sw.lap());
 
-  // sample
+  // sample, after checking the frames fit the memory budget
+  check_frame_budget(s, src, tgt, ro.max_memory);
   Frames fr = gather_frames(s, src, diag, report);
+  check_key_times(s, fr);
   for (const auto& f : s.source_frames) report.inputs.push_back({"source-frame", f, hash_file(f)});
   report.time("sample", sw.lap());
 
@@ -222,6 +390,7 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
   const std::string src_hash = hash_mesh(src.welded.mesh), tgt_hash = hash_mesh(tgt.welded.mesh);
   std::shared_ptr<const Correspondence> corr;
   std::string corr_key;
+  std::optional<Eigen::Matrix3d> measured_rotation;  // from the markers' pre-alignment
   if (!s.correspondence.empty()) {
     report.inputs.push_back({"correspondence", s.correspondence, hash_file(s.correspondence)});
     corr_key = "file:" + hash_file(s.correspondence) + src_hash + tgt_hash;
@@ -242,18 +411,35 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
     CorrespondOptions co;
     if (s.threshold > 0) co.threshold = s.threshold;
     corr_key = "markers:" + src_hash + tgt_hash + hash_markers(markers) + settings_key(co.threshold);
-    corr = shared->get<Correspondence>(corr_key, [&]() -> std::shared_ptr<const Correspondence> {
-      CorrespondResult r = s.cache_dir.empty()
-                               ? correspond(src.welded.mesh, tgt.welded.mesh, markers, co, &diag)
-                               : load_or_compute(s.cache_dir, src.welded.mesh, tgt.welded.mesh, markers, co, &diag);
-      report.counts["pairs"] = r.pairs.size();
-      report.counts["fit_mean_distance"] = r.report.mean_distance;
-      report.counts["fit_max_distance"] = r.report.max_distance;
-      report.counts["flipped_triangles"] = r.report.flipped_triangles;
-      report.counts["correspondence_from_cache"] = r.report.from_cache ? 1 : 0;
-      if (!s.fitted.empty()) detail::write_obj(s.fitted, r.fitted, src.welded.mesh.F);
-      return std::make_shared<const Correspondence>(std::move(r.pairs));
+    measured_rotation = marker_similarity(src.welded.mesh, tgt.welded.mesh, markers).rotation;
+    const auto fit = shared->get<CorrespondResult>(corr_key, [&]() -> std::shared_ptr<const CorrespondResult> {
+      return std::make_shared<const CorrespondResult>(
+          s.cache_dir.empty() ? correspond(src.welded.mesh, tgt.welded.mesh, markers, co, &diag)
+                              : load_or_compute(s.cache_dir, src.welded.mesh, tgt.welded.mesh, markers, co, &diag));
     });
+    const CorrespondReport& fr_report = fit->report;
+    report.counts["fit_mean_distance"] = fr_report.mean_distance;
+    report.counts["fit_max_distance"] = fr_report.max_distance;
+    report.counts["flipped_triangles"] = fr_report.flipped_triangles;
+    report.counts["correspondence_from_cache"] = fr_report.from_cache ? 1 : 0;
+    // Quality gate, fit part: before any work or output.
+    if (s.max_fit_distance >= 0 && fr_report.mean_distance > s.max_fit_distance)
+      throw QualityError(s.markers + ": the fit of the source onto the target is poor: mean distance " +
+                         format_fraction(fr_report.mean_distance) + " of the target's bbox diagonal, above " +
+                         "--max-fit-distance " + format_fraction(s.max_fit_distance) +
+                         " (good markers give about 0.0016); check that the markers pair the same body points, "
+                         "in the same axes");
+    if (fr_report.mean_distance > kWarnFitDistance)
+      diag.warn(s.markers + ": the fit of the source onto the target is poor (mean distance " +
+                format_fraction(fr_report.mean_distance) + " of the target's bbox diagonal; good markers give "
+                "about 0.0016): check that the markers pair the same body points, in the same axes");
+    if (!s.fitted.empty()) {
+      std::error_code ec;
+      if (fs::path(s.fitted).has_parent_path()) fs::create_directories(fs::path(s.fitted).parent_path(), ec);
+      detail::write_obj(s.fitted, fit->fitted, src.welded.mesh.F);
+      report.outputs.push_back(s.fitted);
+    }
+    corr = std::shared_ptr<const Correspondence>(fit, &fit->pairs);
   } else {
     try {
       corr_key = "identity:" + src_hash + tgt_hash;
@@ -261,8 +447,10 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
         return std::make_shared<const Correspondence>(identity_correspondence(src.welded.mesh, tgt.welded.mesh));
       });
     } catch (const CorrespondenceError& e) {
-      throw CorrespondenceError(std::string(e.what()) +
-                                "; source and target differ in topology: give --markers or --correspondence");
+      throw CorrespondenceError(s.source + ": " + detail::describe_selection(src) + "; " + s.target + ": " +
+                                detail::describe_selection(tgt) +
+                                ": source and target differ in topology: give --markers or --correspondence (" +
+                                e.what() + ")");
     }
   }
   report.counts["pairs"] = corr->size();
@@ -270,6 +458,8 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
 
   // transfer: factor once per (target, correspondence, pins)
   TransferOptions to;
+  to.orientation = parse_orientation(s.orientation);
+  to.measured_rotation = measured_rotation;
   if (!s.pins.empty()) {
     to.pins = load_pins(s.pins, src, tgt);
     report.inputs.push_back({"pins", s.pins, hash_file(s.pins)});
@@ -277,7 +467,7 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
   std::string pin_key;
   for (const VertexPin& p : to.pins) pin_key += std::to_string(p.source) + ">" + std::to_string(p.target) + ";";
   const auto engine = shared->get<DeformationTransfer>(
-      "transfer:" + corr_key + ":" + hash_bytes(pin_key) + src_hash + tgt_hash,
+      "transfer:" + corr_key + ":" + hash_bytes(pin_key) + src_hash + tgt_hash + ":" + s.orientation,
       [&]() -> std::shared_ptr<const DeformationTransfer> {
         return std::make_shared<const DeformationTransfer>(src.welded.mesh, tgt.welded.mesh, *corr, to, &diag);
       });
@@ -286,6 +476,9 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
   report.counts["degenerate_target_triangles"] = st.degenerate_target_triangles;
   report.counts["unmatched_target_triangles"] = st.unmatched_target_triangles;
   report.counts["factor_seconds"] = st.factor_seconds;
+  report.choices["orientation"] = orientation_name(st.orientation.used);
+  report.counts["orientation_measured_degrees"] = st.orientation.measured_degrees;
+  report.counts["orientation_degrees"] = st.orientation.used_degrees;
   report.time("factor", sw.lap());
 
   // Inverted triangles per frame, source and target, so a report shows
@@ -316,6 +509,16 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
   report.counts["target_flipped_triangles_max"] = tgt_flipped;
   report.counts["clips"] = fr.targets_mode ? fr.weight_animations.size() : fr.clips.size();
   report.time("transfer", sw.lap());
+
+  // Quality gate, fold part: before anything is written.
+  const int fold_allowance =
+      src_flipped + std::max(kWarnFoldsMin, static_cast<int>(kWarnFoldsFraction * double(tgt.welded.mesh.F.rows())));
+  const std::string folds_text = std::to_string(tgt_flipped) + " target triangles fold (crease past 90 degrees) in the worst frame, the source's own motion folds " + std::to_string(src_flipped);
+  if (s.max_folds >= 0 && tgt_flipped > s.max_folds)
+    throw QualityError(s.target + ": " + folds_text + ", above --max-folds " + std::to_string(s.max_folds) +
+                       "; check the markers (pairs of the same body points, in the same axes)");
+  if (tgt_flipped > fold_allowance)
+    diag.warn(s.target + ": " + folds_text + "; the markers may be wrong (pairs of the same body points, in the same axes)");
 
   // write
   if (!s.frames_obj.empty()) {
@@ -377,6 +580,11 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
 
 RunReport correspond(const CorrespondSettings& s, Diagnostics& diag) {
   if (s.markers.empty()) throw UsageError("correspond needs --markers");
+  for (const std::string* p : {&s.source, &s.target, &s.markers, &s.output, &s.fitted})
+    check_path_characters(*p, "correspond");
+  if (!s.fitted.empty() && detail::extension(s.fitted) != "obj")
+    throw UsageError("--fitted " + s.fitted + ": the fitted mesh is written as OBJ and must end in .obj");
+  check_paths(s);
   RunReport report;
   Stopwatch sw;
   Side src = detail::load_side(s.source, s.source_nodes, false, diag);

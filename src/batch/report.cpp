@@ -3,7 +3,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "batch/report_json.h"
+#include "report_json.h"
 #include "dtx/atomic_file.h"
 #include "dtx/pipeline.h"
 #include "dtx/version.h"
@@ -40,6 +40,7 @@ void write_report(const std::string& path, const std::string& command, const Run
               {"timings", timings},
               {"total_seconds", total},
               {"counts", detail::counts_json(r.counts)},
+              {"choices", r.choices},
               {"warnings", r.warnings}};
   if (!error.empty()) doc["error"] = error;
   write_file_atomic(path, doc.dump(2) + "\n");

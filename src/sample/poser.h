@@ -12,21 +12,6 @@
 
 namespace dtx {
 
-//! Animatable state of one node.
-struct NodeState {
-  Eigen::Vector3d translation = Eigen::Vector3d::Zero();
-  Eigen::Quaterniond rotation = Eigen::Quaterniond::Identity();
-  Eigen::Vector3d scale = Eigen::Vector3d::Ones();
-  std::vector<double> weights;  //!< morph weights of the node's mesh (node.weights, else mesh.weights, else 0)
-};
-
-//! Nodes' static state, as stored.
-std::vector<NodeState> rest_state(const Asset& asset);
-
-//! World matrix of every node from per-node state (matrix nodes keep their
-//! matrix). Parents come first; a node on a parent cycle is treated as a root.
-std::vector<Eigen::Affine3d> world_transforms(const Asset& asset, const std::vector<NodeState>& state);
-
 class Poser {
  public:
   //! \throw UsageError if scene does not fit asset, InputError on bad skins
@@ -34,12 +19,10 @@ class Poser {
 
   //! Posed world-space positions of the whole scene mesh: morph targets, then
   //! linear blend skinning with world joint matrices (skinned instances) or
-  //! the node's world matrix (the others).
-  void pose(const std::vector<NodeState>& state, Points& out) const;
-
-  //! Rest pose (scene_mesh's definition) with the given morph weights per node:
-  //! skinned instances stay in bind space, the others take their node's world matrix.
-  void rest_with_weights(const std::vector<NodeState>& state, Points& out) const;
+  //! the node's world matrix (the others). With transforms, also each
+  //! vertex's affine map from stored to world space (see SceneMesh::rest_transform).
+  void pose(const std::vector<NodeState>& state, Points& out,
+            std::vector<Eigen::Matrix<double, 3, 4>>* transforms = nullptr) const;
 
  private:
   struct InstanceData {

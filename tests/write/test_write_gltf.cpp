@@ -10,7 +10,7 @@
 #include "dtx/sample.h"
 #include "dtx/write.h"
 #include "js_tools.h"
-#include "read/tinygltf.h"
+#include "gltf/tinygltf.h"
 
 using namespace dtx;
 namespace fs = std::filesystem;
@@ -364,7 +364,7 @@ TEST_CASE("Sparse targets: a target moving a few vertices is sparse and smaller"
   CHECK(worst_distance(check, 2, l.scene, sparse, V) <= 1e-5 * d);
 }
 
-TEST_CASE("CesiumMan: a skinned walk as frames, bind-pose mesh without the skin", "[write][gltf][skin]") {
+TEST_CASE("CesiumMan: a skinned walk as frames, world-space rest mesh without the skin", "[write][gltf][skin]") {
   const Loaded l = load(gltf_asset("CesiumMan/CesiumMan.glb"));
   const OutputContent content = own_clips(l);
   REQUIRE(!content.clips.empty());
@@ -380,7 +380,9 @@ TEST_CASE("CesiumMan: a skinned walk as frames, bind-pose mesh without the skin"
   const Asset back = read_asset(file, rd);
   CHECK(back.skins.empty());
   REQUIRE(back.animations.size() == 1);
-  CHECK(back.animations[0].name == l.asset.animations[0].name);
+  // CesiumMan's clip has no name: the sampled clip (and the output) call it animation_0
+  CHECK(l.asset.animations[0].name.empty());
+  CHECK(back.animations[0].name == "animation_0");
 
   // the scene is kept: material, texture, embedded image, UVs; no skin attributes
   const tinygltf::Model out = load_model(file);
@@ -452,6 +454,11 @@ TEST_CASE("CesiumMan: keep_target_rig, quantize, max_error and gltf+bin outputs 
     CHECK(stats.basis_size < int(content.clips[0].frames.size()));
     CHECK(stats.basis_error <= 1e-3);
     CHECK(stats.bytes_saved > 0);
+    // measured without a second build, it matches the size of the per-frame file
+    Diagnostics q;
+    const double per_frame = double(gltf_bytes(l.asset, l.scene, content, WriteOptions{}, true, q).size());
+    const double truth = per_frame - double(stats.bytes);
+    CHECK(std::abs(double(stats.bytes_saved) - truth) <= 0.02 * truth);
     test::require_valid(file);
     check_frames_with_three(file, l, content, stats, 1e-3 * diag + 1e-5 * diag);
   }
