@@ -38,7 +38,7 @@ json sample_jobs(int n) {
 }
 }  // namespace
 
-TEST_CASE("batch: source-frames patterns are expanded in name order; one matching nothing is an error") {
+TEST_CASE("batch: source-frames patterns are expanded in name order, one matching nothing is an error") {
   const fs::path dir = dtx::test::fresh_dir("batchconv-glob");
   const std::string ref = kData + "/sumner/horse-reference.obj";
   const json job = {{"name", "horse"}, {"source", ref}, {"target", ref},
