@@ -53,6 +53,21 @@ extern "C" void on_signal(int sig) {
   ::_exit(128 + sig);
 }
 
+// The sampling and output options `retarget` and `convert` share.
+void add_sampling_and_output_options(CLI::App* c, dtx::RetargetSettings& s) {
+  c->add_option("--fps", s.fps, "sample clips at this rate instead of at their keyframe times")
+      ->check(CLI::NonNegativeNumber);
+  c->add_option("--mode", s.mode, "frames: one morph target per frame; targets: one per source morph target")
+      ->check(CLI::IsMember({"auto", "frames", "targets"}));
+  c->add_option("--interpolation", s.interpolation, "weights interpolation between frames (frames mode)")
+      ->check(CLI::IsMember({"linear", "step"}));
+  c->add_flag("--quantize", s.quantize, "write KHR_mesh_quantization morph deltas");
+  c->add_option("--max-error", s.max_error,
+                "replace per-frame targets by a smaller basis reproducing every frame within this fraction "
+                "of the bounding-box diagonal")
+      ->check(CLI::NonNegativeNumber);
+}
+
 void add_retarget_options(CLI::App* c, dtx::RetargetSettings& s) {
   c->add_option("SOURCE", s.source, "source animation: glTF/GLB, FBX or COLLADA (morph or skinned) or reference OBJ/PLY/OFF")
       ->required();
@@ -68,17 +83,7 @@ void add_retarget_options(CLI::App* c, dtx::RetargetSettings& s) {
   c->add_option("--animation", s.animations, "clip to transfer, by name or index (repeatable; default all)");
   c->add_option("--source-node", s.source_nodes, "source node(s) to read meshes from (default: animated meshes)");
   c->add_option("--target-node", s.target_nodes, "target node(s) to retarget onto (default: every mesh)");
-  c->add_option("--fps", s.fps, "sample clips at this rate instead of at their keyframe times")
-      ->check(CLI::NonNegativeNumber);
-  c->add_option("--mode", s.mode, "frames: one morph target per frame; targets: one per source morph target")
-      ->check(CLI::IsMember({"auto", "frames", "targets"}));
-  c->add_option("--interpolation", s.interpolation, "weights interpolation between frames (frames mode)")
-      ->check(CLI::IsMember({"linear", "step"}));
-  c->add_flag("--quantize", s.quantize, "write KHR_mesh_quantization morph deltas");
-  c->add_option("--max-error", s.max_error,
-                "replace per-frame targets by a smaller basis reproducing every frame within this fraction "
-                "of the bounding-box diagonal")
-      ->check(CLI::NonNegativeNumber);
+  add_sampling_and_output_options(c, s);
   c->add_flag("--keep-target-rig", s.keep_target_rig, "keep the target's skin and joints (at bind pose)");
   c->add_option("--threshold", s.threshold,
                 "compatible-triangle distance threshold, in mean target edge lengths (default 1)")
@@ -105,17 +110,7 @@ void add_convert_options(CLI::App* c, dtx::RetargetSettings& s) {
   c->add_option("--frames-obj", s.frames_obj, "also write every frame as an OBJ into this folder");
   c->add_option("--animation", s.animations, "clip to convert, by name or index (repeatable; default all)");
   c->add_option("--node", s.source_nodes, "node(s) whose meshes to convert (default: every mesh)");
-  c->add_option("--fps", s.fps, "sample clips at this rate instead of at their keyframe times")
-      ->check(CLI::NonNegativeNumber);
-  c->add_option("--mode", s.mode, "frames: one morph target per frame; targets: one per source morph target")
-      ->check(CLI::IsMember({"auto", "frames", "targets"}));
-  c->add_option("--interpolation", s.interpolation, "weights interpolation between frames (frames mode)")
-      ->check(CLI::IsMember({"linear", "step"}));
-  c->add_flag("--quantize", s.quantize, "write KHR_mesh_quantization morph deltas");
-  c->add_option("--max-error", s.max_error,
-                "replace per-frame targets by a smaller basis reproducing every frame within this fraction "
-                "of the bounding-box diagonal")
-      ->check(CLI::NonNegativeNumber);
+  add_sampling_and_output_options(c, s);
   c->add_flag("--force", s.force, "allow an output that is an input (or its buffer) or another output");
 }
 
