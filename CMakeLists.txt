@@ -75,11 +75,8 @@ set(DTX_WARNINGS -Wall -Wextra -Wno-unused-parameter)
 # Exceptions to "own folder only", as <stage>:<stage whose src/ folder it may
 # include>, each with its reason; the include check allows exactly these and
 # fails on one that is no longer used.
-# (write and read share tinygltf through the internal library src/gltf)
-# read, correspond, batch: src/core/json_unique.h, the one duplicate-key-refusing
-# JSON parse (nlohmann stays out of the public headers). Stop-gap so that the
-# merge of hostile and house-cmake builds; an internal json library would be cleaner.
-set(DTX_PRIVATE_INCLUDE_EXCEPTIONS read:core correspond:core batch:core)
+# (none: write and read share tinygltf through the internal library src/gltf)
+set(DTX_PRIVATE_INCLUDE_EXCEPTIONS)
 
 set_property(GLOBAL PROPERTY DTX_LIBRARIES "")
 function(dtx_stage name)
