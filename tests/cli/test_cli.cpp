@@ -145,7 +145,9 @@ TEST_CASE("progress goes to stderr as plain lines when it is not a terminal") {
   REQUIRE(r.code == 0);
   CHECK_THAT(r.err, Contains("dtx: transfer"));
   CHECK(r.err.find('\r') == std::string::npos);
-  CHECK(r.out.empty());
+  // stdout holds only the one summary line
+  CHECK(std::count(r.out.begin(), r.out.end(), '\n') == 1);
+  CHECK_THAT(r.out, Contains("self.glb:"));
 }
 
 TEST_CASE("SIGINT during retarget: exit 130, nothing at the output path, no temporaries") {
