@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "report_json.h"
 #include "dtx/atomic_file.h"
 #include "dtx/batch.h"
 #include "dtx/error.h"
@@ -162,14 +163,16 @@ std::vector<JobResult> run_batch(const std::string& manifest_path, const std::ve
       r.output = job.settings.output;
       r.index = job.index;
       const auto t0 = std::chrono::steady_clock::now();
+      Diagnostics job_diag([&](const std::string& w) { diag.warn(job.name + ": " + w); });
       try {
         Diagnostics::check_interrupt();
         validate(job.settings);
         const std::string hash = job_hash(job.settings);
         if (options.resume && up_to_date(job.settings, hash)) {
           r.status = "skipped";
+        } else if (options.dry_run) {
+          r.status = "planned";
         } else {
-          Diagnostics job_diag([&](const std::string& w) { diag.warn(job.name + ": " + w); });
           // Every output goes to a temporary; they are renamed together, in
           // the order written, the completion record last, or not at all.
           OutputTransaction tx;
@@ -178,7 +181,8 @@ std::vector<JobResult> run_batch(const std::string& manifest_path, const std::ve
             OutputTransaction::Scope scope(tx);
             const RunReport run = retarget(job.settings, job_diag, shared.get());
             if (const auto c = run.counts.find("correspondence_from_cache"); c != run.counts.end())
-              r.correspondence = c->second != 0 ? "cache" : "computed";
+              r.correspondence = c->second.integer() != 0 ? "cache" : "computed";
+            r.counts = run.counts;
             json outputs = json::array();
             for (const auto& p : tx.pending()) outputs.push_back({{"path", p.path}, {"hash", hash_file(p.temp)}});
             const json stamp = {{"job", hash}, {"outputs", outputs}};
@@ -188,7 +192,7 @@ std::vector<JobResult> run_batch(const std::string& manifest_path, const std::ve
           r.status = "ok";
         }
       } catch (const Error& e) {
-        r.status = "failed";
+        r.status = e.kind() == ErrorKind::Interrupted ? "interrupted" : "failed";
         r.error = e.what();
         r.exit_code = static_cast<int>(e.kind());
       } catch (const std::bad_alloc&) {
@@ -200,8 +204,9 @@ std::vector<JobResult> run_batch(const std::string& manifest_path, const std::ve
         r.error = std::string("internal: ") + e.what();
         r.exit_code = 1;
       }
+      r.warnings = job_diag.warnings();
       r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      diag.progress("batch jobs", ++finished, static_cast<long>(jobs.size()));
+      if (!options.dry_run) diag.progress("batch jobs", ++finished, static_cast<long>(jobs.size()));
     }
   };
   std::vector<std::thread> pool;
@@ -213,7 +218,9 @@ std::vector<JobResult> run_batch(const std::string& manifest_path, const std::ve
     json list = json::array();
     int failed = 0;
     for (const JobResult& r : results) {
-      json jr = {{"index", r.index}, {"name", r.name}, {"output", r.output}, {"status", r.status}, {"seconds", r.seconds}};
+      json jr = {{"index", r.index},     {"name", r.name},   {"output", r.output},
+                 {"status", r.status},   {"seconds", r.seconds}, {"counts", detail::counts_json(r.counts)},
+                 {"warnings", r.warnings}};
       if (!r.error.empty()) jr["error"] = r.error, jr["exit_code"] = r.exit_code;
       if (!r.correspondence.empty()) jr["correspondence"] = r.correspondence;
       list.push_back(jr);
@@ -226,7 +233,7 @@ std::vector<JobResult> run_batch(const std::string& manifest_path, const std::ve
                       {"manifest_hash", hash_or_missing(manifest_path)},
                       {"shard", {{"index", options.shard_index}, {"count", options.shard_count}}},
                       {"parallel_jobs", workers},
-                      {"status", failed ? "failed" : "ok"},
+                      {"status", Diagnostics::stop_requested() ? "interrupted" : failed ? "failed" : "ok"},
                       {"total_seconds",
                        std::chrono::duration<double>(std::chrono::steady_clock::now() - t_batch).count()},
                       {"jobs", list},

@@ -6,9 +6,11 @@
 #include <sys/resource.h>
 
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <new>
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 #include <sstream>
 #include <unistd.h>
@@ -30,13 +32,41 @@ namespace {
 constexpr int kExitBatchFailures = 9;
 constexpr int kExitInternal = 1;
 
+// Set while `dtx batch` runs: the first signal only asks the jobs to stop, so
+// that the batch report is still written (status "interrupted"); a second one
+// leaves at once.
+volatile std::sig_atomic_t g_soft_stop = 0;
+volatile std::sig_atomic_t g_signal = 0;
+
 extern "C" void on_signal(int sig) {
+  if (g_soft_stop && g_signal == 0) {
+    g_signal = sig;
+    dtx::Diagnostics::request_stop();
+    const char msg[] = "dtx: interrupted, stopping the jobs and writing the report (again to quit at once)\n";
+    [[maybe_unused]] ssize_t n = ::write(STDERR_FILENO, msg, sizeof msg - 1);
+    return;
+  }
   // Async-signal-safe: remove temporaries (no partial outputs), then leave.
   dtx::remove_pending_temporaries();
   dtx::Diagnostics::request_stop();
   const char msg[] = "dtx: interrupted, partial outputs removed\n";
   [[maybe_unused]] ssize_t n = ::write(STDERR_FILENO, msg, sizeof msg - 1);
   ::_exit(128 + sig);
+}
+
+// The sampling and output options `retarget` and `convert` share.
+void add_sampling_and_output_options(CLI::App* c, dtx::RetargetSettings& s) {
+  c->add_option("--fps", s.fps, "sample clips at this rate instead of at their keyframe times")
+      ->check(CLI::NonNegativeNumber);
+  c->add_option("--mode", s.mode, "frames: one morph target per frame; targets: one per source morph target")
+      ->check(CLI::IsMember({"auto", "frames", "targets"}));
+  c->add_option("--interpolation", s.interpolation, "weights interpolation between frames (frames mode)")
+      ->check(CLI::IsMember({"linear", "step"}));
+  c->add_flag("--quantize", s.quantize, "write KHR_mesh_quantization morph deltas");
+  c->add_option("--max-error", s.max_error,
+                "replace per-frame targets by a smaller basis reproducing every frame within this fraction "
+                "of the bounding-box diagonal")
+      ->check(CLI::NonNegativeNumber);
 }
 
 void add_retarget_options(CLI::App* c, dtx::RetargetSettings& s) {
@@ -54,17 +84,7 @@ void add_retarget_options(CLI::App* c, dtx::RetargetSettings& s) {
   c->add_option("--animation", s.animations, "clip to transfer, by name or index (repeatable; default all)");
   c->add_option("--source-node", s.source_nodes, "source node(s) to read meshes from (default: animated meshes)");
   c->add_option("--target-node", s.target_nodes, "target node(s) to retarget onto (default: every mesh)");
-  c->add_option("--fps", s.fps, "sample clips at this rate instead of at their keyframe times")
-      ->check(CLI::NonNegativeNumber);
-  c->add_option("--mode", s.mode, "frames: one morph target per frame; targets: one per source morph target")
-      ->check(CLI::IsMember({"auto", "frames", "targets"}));
-  c->add_option("--interpolation", s.interpolation, "weights interpolation between frames (frames mode)")
-      ->check(CLI::IsMember({"linear", "step"}));
-  c->add_flag("--quantize", s.quantize, "write KHR_mesh_quantization morph deltas");
-  c->add_option("--max-error", s.max_error,
-                "replace per-frame targets by a smaller basis reproducing every frame within this fraction "
-                "of the bounding-box diagonal")
-      ->check(CLI::NonNegativeNumber);
+  add_sampling_and_output_options(c, s);
   c->add_flag("--keep-target-rig", s.keep_target_rig, "keep the target's skin and joints (at bind pose)");
   c->add_option("--threshold", s.threshold,
                 "compatible-triangle distance threshold, in mean target edge lengths (default 1)")
@@ -91,17 +111,7 @@ void add_convert_options(CLI::App* c, dtx::RetargetSettings& s) {
   c->add_option("--frames-obj", s.frames_obj, "also write every frame as an OBJ into this folder");
   c->add_option("--animation", s.animations, "clip to convert, by name or index (repeatable; default all)");
   c->add_option("--node", s.source_nodes, "node(s) whose meshes to convert (default: every mesh)");
-  c->add_option("--fps", s.fps, "sample clips at this rate instead of at their keyframe times")
-      ->check(CLI::NonNegativeNumber);
-  c->add_option("--mode", s.mode, "frames: one morph target per frame; targets: one per source morph target")
-      ->check(CLI::IsMember({"auto", "frames", "targets"}));
-  c->add_option("--interpolation", s.interpolation, "weights interpolation between frames (frames mode)")
-      ->check(CLI::IsMember({"linear", "step"}));
-  c->add_flag("--quantize", s.quantize, "write KHR_mesh_quantization morph deltas");
-  c->add_option("--max-error", s.max_error,
-                "replace per-frame targets by a smaller basis reproducing every frame within this fraction "
-                "of the bounding-box diagonal")
-      ->check(CLI::NonNegativeNumber);
+  add_sampling_and_output_options(c, s);
   c->add_flag("--force", s.force, "allow an output that is an input (or its buffer) or another output");
 }
 
@@ -148,6 +158,48 @@ long peak_rss_mib() {
   return ru.ru_maxrss / 1024;
 }
 
+std::string human_bytes(double b) {
+  char buf[32];
+  if (b < 1024)
+    std::snprintf(buf, sizeof buf, "%.0f B", b);
+  else if (b < 1024 * 1024)
+    std::snprintf(buf, sizeof buf, "%.1f KiB", b / 1024);
+  else
+    std::snprintf(buf, sizeof buf, "%.1f MiB", b / (1024 * 1024));
+  return buf;
+}
+
+// The one line a successful run prints (unless -q): what was written, its
+// size, how many frames, how long it took.
+std::string summary_line(const dtx::RunReport& r, double seconds) {
+  std::string line = r.outputs.empty() ? std::string("done") : r.outputs.back();
+  std::vector<std::string> parts;
+  double bytes = -1;
+  if (auto it = r.counts.find("output_bytes"); it != r.counts.end()) {
+    bytes = it->second.real();
+  } else if (!r.outputs.empty()) {
+    std::error_code ec;
+    const auto size = std::filesystem::file_size(r.outputs.back(), ec);
+    if (!ec) bytes = static_cast<double>(size);
+  }
+  if (bytes >= 0) parts.push_back(human_bytes(bytes));
+  auto count = [&](const char* key, const char* one, const char* many) {
+    if (auto it = r.counts.find(key); it != r.counts.end()) {
+      const long long n = it->second.integer();
+      parts.push_back(std::to_string(n) + " " + (n == 1 ? one : many));
+    }
+  };
+  count("frames", "frame", "frames");
+  count("clips", "clip", "clips");
+  count("pairs", "triangle pair", "triangle pairs");
+  char t[32];
+  std::snprintf(t, sizeof t, "%.2f s", seconds);
+  parts.emplace_back(t);
+  line += ":";
+  for (std::size_t i = 0; i < parts.size(); ++i) line += (i ? ", " : " ") + parts[i];
+  return line;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -159,6 +211,8 @@ int main(int argc, char** argv) {
                "  dtx retarget horse.obj camel.obj --source-frames horse-*.obj --markers horse-camel.cons -o camel.glb"};
   app.set_version_flag("--version", std::string("dtx ") + dtx::version());
   app.require_subcommand(1);
+  // Global flags are accepted after the subcommand too (`dtx retarget ... -q`).
+  app.fallthrough();
   bool quiet = false, verbose = false;
   app.add_flag("-q,--quiet", quiet, "no progress or warnings on stderr");
   app.add_flag("-v,--verbose", verbose, "more detail on stderr");
@@ -232,6 +286,7 @@ int main(int argc, char** argv) {
                     "run nothing: merge the shard reports in this folder into one (--report; "
                     "schemas/batch-merged.schema.json) listing every job of the manifest once");
   batch->add_flag("--list", list_jobs, "run nothing: print the index, name and output of this shard's jobs");
+  batch->add_flag("--dry-run", bo.dry_run, "list the jobs of this shard, their outputs and whether each would run, without running them");
 
   dtx::PreviewSettings ps;
   std::string frames_list, size;
@@ -239,10 +294,11 @@ int main(int argc, char** argv) {
                       ->footer("Example:\n  dtx preview camel.glb --source horse.glb --frames 0,3,6,9 --size 320x240 -o sheet.png");
   preview->add_option("FILE", ps.file, "animated glTF (e.g. a dtx output)")->required();
   preview->add_option("-o,--output", ps.output, "PNG to write")->required();
-  preview->add_option("--source", ps.source, "source animation drawn beside each frame");
+  preview->add_option("--source", ps.source, "source drawn beside each frame: an animated glTF, or a reference mesh with --source-frames");
+  preview->add_option("--source-frames", ps.source_frames, "posed meshes of a static --source, in frame order");
   preview->add_option("--frames", frames_list, "comma-separated frame indices (default: up to 12 spread evenly)");
   preview->add_option("--size", size, "panel size WxH (default 320x240)");
-  preview->add_option("--animation", ps.animation, "clip by name or index (default: first)");
+  preview->add_option("--animation", ps.animation, "clip by name or index, in FILE and in a glTF --source (default: first)");
   preview->add_option("--report", report_path, "write a JSON report; - for stdout");
   preview->add_flag("--force", force, "allow -o or --report to be an input");
 
@@ -263,6 +319,7 @@ int main(int argc, char** argv) {
   // A failure report is written only once the --report path itself passed the
   // checks (it may be an input: then writing it would destroy that input).
   bool report_checked = false;
+  const auto t_start = std::chrono::steady_clock::now();
   try {
     for (const std::string* p : {&report_path, &inspect_file, &manifest, &ps.file, &ps.source, &ps.output})
       dtx::check_path_characters(*p, command);
@@ -280,8 +337,8 @@ int main(int argc, char** argv) {
       else
         std::cout << dtx::cli::inspect_text(asset);
       report.inputs.push_back({"file", inspect_file, dtx::hash_file(inspect_file)});
-      report.counts["meshes"] = static_cast<double>(asset.meshes.size());
-      report.counts["animations"] = static_cast<double>(asset.animations.size());
+      report.counts["meshes"] = asset.meshes.size();
+      report.counts["animations"] = asset.animations.size();
     } else if (*retarget) {
       dtx::validate(rs);
       dtx::check_paths(rs, report_path);  // before any work: inputs, outputs, writable folders
@@ -332,7 +389,7 @@ int main(int argc, char** argv) {
       report = dtx::preview(ps, diag);
     } else if (*batch) {
       if (!shard.empty()) dtx::parse_shard(shard, shard_count_hint, bo);
-      bo.report = report_target(report_path);
+      bo.report = bo.dry_run ? std::string() : report_target(report_path);
       if (!report_path.empty() && report_path != "-") dtx::check_writable(report_path);
       auto jobs = dtx::read_manifest(manifest, mo);
       for (auto& j : jobs)
@@ -350,9 +407,11 @@ int main(int argc, char** argv) {
             std::cout << j.index << "\t" << j.name << "\t" << j.settings.output << "\n";
         return 0;
       }
+      g_soft_stop = 1;
       const auto results = dtx::run_batch(manifest, jobs, bo, diag);
+      g_soft_stop = 0;
       progress.finish();
-      int failed = 0, done = 0, skipped = 0;
+      int failed = 0, done = 0, skipped = 0, planned = 0, interrupted = 0;
       for (const auto& r : results) {
         std::cout << r.status << "\t" << r.name << "\t" << r.output;
         if (!r.error.empty()) std::cout << "\t" << r.error;
@@ -360,11 +419,21 @@ int main(int argc, char** argv) {
         failed += r.status == "failed";
         done += r.status == "ok";
         skipped += r.status == "skipped";
+        planned += r.status == "planned";
+        interrupted += r.status == "interrupted";
       }
-      std::cout << done << " done, " << skipped << " skipped, " << failed << " failed\n";
+      if (bo.dry_run)
+        std::cout << planned << " to run, " << skipped << " up to date, " << failed << " invalid (dry run)\n";
+      else
+        std::cout << done << " done, " << skipped << " skipped, " << failed << " failed"
+                  << (interrupted ? ", " + std::to_string(interrupted) + " interrupted" : std::string()) << "\n";
+      if (g_signal) return 128 + g_signal;
       return failed ? kExitBatchFailures : 0;
     }
     progress.finish();
+    if (!quiet && !*inspect && report_path != "-")
+      std::cout << summary_line(report, std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count())
+                << "\n";
     report.warnings = diag.warnings();
     if (!report_path.empty()) dtx::write_report(report_target(report_path), command, report, "ok");
     return 0;
