@@ -412,7 +412,9 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
     if (s.threshold > 0) co.threshold = s.threshold;
     corr_key = "markers:" + src_hash + tgt_hash + hash_markers(markers) + settings_key(co.threshold);
     measured_rotation = marker_similarity(src.welded.mesh, tgt.welded.mesh, markers).rotation;
+    bool computed_here = false;  // false: another job of this process made it (shared), or the cache had it
     const auto fit = shared->get<CorrespondResult>(corr_key, [&]() -> std::shared_ptr<const CorrespondResult> {
+      computed_here = true;
       return std::make_shared<const CorrespondResult>(
           s.cache_dir.empty() ? correspond(src.welded.mesh, tgt.welded.mesh, markers, co, &diag)
                               : load_or_compute(s.cache_dir, src.welded.mesh, tgt.welded.mesh, markers, co, &diag));
@@ -421,7 +423,7 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
     report.counts["fit_mean_distance"] = fr_report.mean_distance;
     report.counts["fit_max_distance"] = fr_report.max_distance;
     report.counts["flipped_triangles"] = fr_report.flipped_triangles;
-    report.counts["correspondence_from_cache"] = fr_report.from_cache ? 1 : 0;
+    report.counts["correspondence_from_cache"] = fr_report.from_cache || !computed_here ? 1 : 0;
     // Quality gate, fit part: before any work or output.
     if (s.max_fit_distance >= 0 && fr_report.mean_distance > s.max_fit_distance)
       throw QualityError(s.markers + ": the fit of the source onto the target is poor: mean distance " +

@@ -95,7 +95,10 @@ TEST_CASE("batch: SIGINT stops the jobs and still writes the report, status inte
   const std::string m = write_manifest(dir, {{"jobs", sample_jobs(200)}});
   const std::string rep = (dir / "r.json").string();
   const auto r = run("( " + dtx_exe() + " -q batch " + quote(m) + " --jobs 1 --report " + quote(rep) +
-                     " & pid=$!; sleep 1; kill -INT $pid; wait $pid; echo rc=$? )");
+                     " & pid=$!; "
+                     // signal once the first job is done (the batch is running), whatever the machine's load
+                     "for i in $(seq 1200); do [ -e " + quote((dir / "out" / "wave-0.glb").string()) +
+                     " ] && break; sleep 0.05; done; kill -INT $pid; wait $pid; echo rc=$? )");
   INFO(r.out << r.err);
   CHECK_THAT(r.out, Contains("rc=130"));
   REQUIRE(fs::exists(rep));
