@@ -20,6 +20,17 @@ namespace dtx {
 
 namespace {
 
+// A marker of two 0-based vertex indices (.cons and YAML lists).
+MarkerSpec index_marker(const std::string& where, long long source, long long target) {
+  for (long long x : {source, target})
+    if (x < 0 || x > std::numeric_limits<int>::max())
+      throw InputError(where + ": vertex index " + std::to_string(x) + " is not a valid index");
+  MarkerSpec m;
+  m.source.vertex = static_cast<int>(source);
+  m.target.vertex = static_cast<int>(target);
+  return m;
+}
+
 std::string label(const MarkerSpec& m, std::size_t i) {
   std::string s = "marker " + std::to_string(i);
   if (!m.name.empty()) s += " ('" + m.name + "')";
@@ -128,13 +139,7 @@ MarkerFile parse_cons(std::string_view text, const std::string& name) {
       continue;
     }
     if (nums.size() != 2) throw InputError(where + ": expected \"SRC, TGT\", got \"" + std::string(line) + "\"");
-    for (long long v : nums)
-      if (v < 0 || v > std::numeric_limits<int>::max())
-        throw InputError(where + ": vertex index " + std::to_string(v) + " is not a valid index");
-    MarkerSpec s;
-    s.source.vertex = static_cast<int>(nums[0]);
-    s.target.vertex = static_cast<int>(nums[1]);
-    out.markers.push_back(s);
+    out.markers.push_back(index_marker(where, nums[0], nums[1]));
   }
   if (expected < 0) throw InputError(name + ": empty markers file");
   if (static_cast<long long>(out.markers.size()) != expected)
@@ -220,13 +225,7 @@ MarkerFile parse_yaml(std::string_view text, const std::string& name) {
       ok = !part.empty() && ec == std::errc() && q == e;
     }
     if (!ok) throw InputError(where + ": expected \"SRC:TGT\" with two 0-based vertex indices, got \"" + std::string(item) + "\"");
-    for (long long x : v)
-      if (x < 0 || x > std::numeric_limits<int>::max())
-        throw InputError(where + ": vertex index " + std::to_string(x) + " is not a valid index");
-    MarkerSpec sp;
-    sp.source.vertex = static_cast<int>(v[0]);
-    sp.target.vertex = static_cast<int>(v[1]);
-    out.markers.push_back(sp);
+    out.markers.push_back(index_marker(where, v[0], v[1]));
   }
   if (!seen_key) throw InputError(name + ": no \"markers:\" list");
   return out;
