@@ -11,12 +11,18 @@ cd "$here"
 [ -f build-fuzz/CMakeCache.txt ] || CC=clang CXX=clang++ cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=Release \
   "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -gline-tables-only" \
   -DDTX_FUZZ=ON -DDTX_BUILD_TESTS=OFF -DDTX_BUILD_BENCH=OFF >/dev/null
-cmake --build build-fuzz -j"$(nproc)" --target fuzz_gltf fuzz_obj fuzz_off fuzz_ply fuzz_stl fuzz_markers fuzz_manifest fuzz_cache
+cmake --build build-fuzz -j"$(nproc)" --target fuzz_gltf fuzz_glb fuzz_obj fuzz_off fuzz_ply fuzz_stl fuzz_markers fuzz_manifest fuzz_cache
 data="$here/tests/data"
 seeds=build-fuzz/seeds
-mkdir -p "$seeds"/{gltf,obj,off,ply,stl,markers,manifest,cache} build-fuzz/crashes
+mkdir -p "$seeds"/{gltf,glb,obj,off,ply,stl,markers,manifest,cache} build-fuzz/crashes
 cp -f samples/*.gltf "$seeds/gltf/" 2>/dev/null || true
-find "$data" \( -name '*.gltf' -o -name '*.glb' \) -size -400k -exec cp -f {} "$seeds/gltf/" \;
+find "$data" -name '*.gltf' -size -400k -exec cp -f {} "$seeds/gltf/" \;
+find "$data" -name '*.glb' -size -400k -exec cp -f {} "$seeds/glb/" \;
+# GLB seeds beyond the test data's few: dtx's own outputs of the samples
+if [ -x build/dtx ] && [ ! -f "$seeds/glb/self.glb" ]; then
+  build/dtx -q retarget samples/source.gltf samples/source.gltf -o "$seeds/glb/self.glb" >/dev/null 2>&1 || true
+  build/dtx -q convert samples/source.gltf -o "$seeds/glb/convert.glb" >/dev/null 2>&1 || true
+fi
 printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n' > "$seeds/obj/tri.obj"
 printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nvn 0 0 1\nf 1//1 2//1 4//1 3//1\n' > "$seeds/obj/quad.obj"
 cp -f tests/data/hostile/*.obj "$seeds/obj/" 2>/dev/null || true
@@ -37,8 +43,8 @@ if [ ! -f "$seeds/cache/samples.dtxcorr" ] && [ -x build/dtx ]; then
     -o "$seeds/cache/samples.dtxcorr" || true
 fi
 status=0
-declare -A smoke_runs=([gltf]=4000 [obj]=100000 [off]=50000 [ply]=50000 [stl]=50000 [markers]=100000 [manifest]=100000 [cache]=50000)
-only="${FUZZ_ONLY:-gltf obj off ply stl markers manifest cache}"
+declare -A smoke_runs=([gltf]=4000 [glb]=4000 [obj]=100000 [off]=50000 [ply]=50000 [stl]=50000 [markers]=100000 [manifest]=100000 [cache]=50000)
+only="${FUZZ_ONLY:-gltf glb obj off ply stl markers manifest cache}"
 for h in $only; do
   if [ "$seconds" = smoke ]; then
     limit=(-seed=1 -runs="${smoke_runs[$h]}")
