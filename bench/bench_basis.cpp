@@ -4,6 +4,7 @@
 // eigen-decomposition it replaced (fit_basis_gram). Prints figures; see
 // docs/benchmarks.md. Usage: bench_basis [input.glb] [--no-old]
 #include <chrono>
+#include <ctime>
 #include <cstdio>
 #include <cstring>
 #include <string>
@@ -29,7 +30,7 @@ int main(int argc, char** argv) {
   const Eigen::Index V = scene.mesh.V.rows();
   const double diag_len = (scene.mesh.V.colwise().maxCoeff() - scene.mesh.V.colwise().minCoeff()).norm();
   std::printf("input %s: %lld vertices, bbox diagonal %.4g\n", input.c_str(), (long long)V, diag_len);
-  std::printf("| fps | frames | max_error / diag | method | seconds | vectors | error / diag |\n|---|---|---|---|---|---|---|\n");
+  std::printf("| fps | frames | max_error / diag | method | seconds | CPU s | vectors | error / diag |\n|---|---|---|---|---|---|---|---|\n");
   for (double fps : {50.0, 200.0, 800.0}) {
     SampleOptions so;
     so.fps = fps;
@@ -43,10 +44,12 @@ int main(int argc, char** argv) {
     for (double e : {1e-3, 1e-4}) {
       for (int m = 0; m < (old ? 2 : 1); ++m) {
         const auto t0 = std::chrono::steady_clock::now();
+        const std::clock_t c0 = std::clock();
         const DeltaBasis b = m == 0 ? fit_basis(D, e * diag_len) : fit_basis_gram(D, e * diag_len);
         const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        std::printf("| %g | %lld | %g | %s | %.3f | %lld | %.3e |\n", fps, (long long)F, e,
-                    m == 0 ? "randomized" : "gram (old)", sec, (long long)b.vectors.cols(), b.error / diag_len);
+        const double cpu = double(std::clock() - c0) / CLOCKS_PER_SEC;
+        std::printf("| %g | %lld | %g | %s | %.3f | %.3f | %lld | %.3e |\n", fps, (long long)F, e,
+                    m == 0 ? "randomized" : "gram (old)", sec, cpu, (long long)b.vectors.cols(), b.error / diag_len);
         std::fflush(stdout);
       }
     }

@@ -12,36 +12,54 @@ namespace dtx {
 
 namespace {
 
-// errors[j]: worst vertex distance between D and U.leftCols(j+1) * C.leftCols(j+1)^T,
-// exact for every size that meets tol; for a size that fails, the worst found
-// until it failed (a lower bound above tol): its later frames are not checked.
-// One pass over the frames: each frame's residual stays in cache while the
-// ranks are subtracted one by one.
+// Worst vertex distance between frame f of D and its projection on the first
+// j columns of U, for the sizes j = 1, 2, ... in turn until one meets tol;
+// returns the error of each size tried: exact for the last one when it meets
+// tol, otherwise (a failing size) the worst found until it failed, a lower
+// bound above tol. Frames are visited in decreasing order of their residual
+// norm |d_f|^2 - |c_f|^2 (U orthonormal), which bounds every vertex of the
+// frame: a failing size usually fails in its first block, and a passing one
+// stops as soon as no remaining frame can exceed the worst vertex found. Each
+// block of frames is reconstructed with one matrix product.
 std::vector<double> scan_errors(const Eigen::MatrixXd& D, const Eigen::MatrixXd& U, const Eigen::MatrixXd& C,
                                 double tol) {
+  constexpr Eigen::Index kBlock = 32;
   const Eigen::Index F = D.cols(), n = D.rows(), r = U.cols();
   const double tol2 = tol * tol;
-  std::vector<double> worst(std::size_t(r), 0.0);
-  std::vector<char> failed(std::size_t(r), 0);
-  Eigen::Index live = r;
-  Eigen::VectorXd res(n);
-  for (Eigen::Index f = 0; f < F && live > 0; ++f) {
-    res = D.col(f);
-    for (Eigen::Index j = 0; j < r; ++j) {
-      res.noalias() -= C(f, j) * U.col(j);
-      if (failed[std::size_t(j)]) continue;
-      double w = 0;
-      const double* p = res.data();
-      for (Eigen::Index v = 0; v + 2 < n; v += 3) w = std::max(w, p[v] * p[v] + p[v + 1] * p[v + 1] + p[v + 2] * p[v + 2]);
-      worst[std::size_t(j)] = std::max(worst[std::size_t(j)], w);
-      if (w > tol2) {
-        failed[std::size_t(j)] = 1;
-        --live;
+  std::vector<double> errors;
+  Eigen::VectorXd norm2 = D.colwise().squaredNorm().transpose(), res2 = norm2;
+  std::vector<Eigen::Index> order(static_cast<std::size_t>(F));
+  Eigen::MatrixXd Dblk(n, kBlock), Cblk(kBlock, r), R(n, kBlock);
+  for (Eigen::Index j = 1; j <= r; ++j) {
+    res2 -= C.col(j - 1).cwiseAbs2();
+    for (Eigen::Index f = 0; f < F; ++f) order[std::size_t(f)] = f;
+    std::sort(order.begin(), order.end(), [&](Eigen::Index a, Eigen::Index b) { return res2(a) > res2(b); });
+    // the subtraction loses about 1e-16 |d_f|^2: bound above it
+    auto bound2 = [&](Eigen::Index f) { return std::max(res2(f), 0.0) + 1e-12 * norm2(f) + 1e-300; };
+    double worst2 = 0;
+    bool failed = false;
+    for (Eigen::Index at = 0; at < F && !failed; at += kBlock) {
+      if (bound2(order[std::size_t(at)]) <= worst2) break;  // no later frame can be worse
+      const Eigen::Index m = std::min(kBlock, F - at);
+      for (Eigen::Index i = 0; i < m; ++i) {
+        const Eigen::Index f = order[std::size_t(at + i)];
+        Dblk.col(i) = D.col(f);
+        Cblk.row(i).head(j) = C.row(f).head(j);
       }
+      R.leftCols(m) = Dblk.leftCols(m);
+      R.leftCols(m).noalias() -= U.leftCols(j) * Cblk.topLeftCorner(m, j).transpose();
+      for (Eigen::Index i = 0; i < m; ++i) {
+        const double* p = R.col(i).data();
+        double w = 0;
+        for (Eigen::Index v = 0; v + 2 < n; v += 3) w = std::max(w, p[v] * p[v] + p[v + 1] * p[v + 1] + p[v + 2] * p[v + 2]);
+        worst2 = std::max(worst2, w);
+      }
+      failed = worst2 > tol2;
     }
+    errors.push_back(std::sqrt(worst2));
+    if (!failed) break;
   }
-  for (double& w : worst) w = std::sqrt(w);
-  return worst;
+  return errors;
 }
 
 // Orthonormal columns spanning Y with the span of Q removed (two passes of
@@ -69,15 +87,16 @@ DeltaBasis fit_basis(const Eigen::MatrixXd& D, double max_error) {
   const Eigen::Index full = std::min(n, F);
   // Randomized range finder (Halko, Martinsson & Tropp 2011, alg. 4.4 with
   // one power iteration), grown a block at a time: the candidate sizes are
-  // scanned exactly on every frame after each block.
+  // scanned exactly on every frame after each block. D^T Q is kept as Q
+  // grows, so the projection B = Q^T D and the coefficients cost no pass over D.
   std::mt19937 rng(12345);
   std::normal_distribution<double> normal;
-  Eigen::MatrixXd Q(n, 0), U, C;
+  Eigen::MatrixXd Q(n, 0), DtQ(F, 0), U, C;
   Eigen::Index rank = 0;
   std::vector<double> errors;
-  Eigen::Index block = 16;
+  Eigen::Index want = std::min<Eigen::Index>(full, 32);
   for (;;) {
-    const Eigen::Index b = std::min(block, full - Q.cols());
+    const Eigen::Index b = want - Q.cols();
     bool exhausted = b <= 0;
     if (!exhausted) {
       Eigen::MatrixXd omega(F, b);
@@ -85,9 +104,11 @@ DeltaBasis fit_basis(const Eigen::MatrixXd& D, double max_error) {
       Eigen::MatrixXd Y = orthonormal_complement(Q, D * omega);
       Y = orthonormal_complement(Q, D * (D.transpose() * Y));
       if (Y.cols() == 0) exhausted = true;
-      Eigen::MatrixXd grown(n, Q.cols() + Y.cols());
+      Eigen::MatrixXd grown(n, Q.cols() + Y.cols()), grown_t(F, Q.cols() + Y.cols());
       grown << Q, Y;
+      grown_t << DtQ, D.transpose() * Y;
       Q = std::move(grown);
+      DtQ = std::move(grown_t);
     }
     if (Q.cols() == 0) {  // D is zero: one zero vector reproduces it
       out.vectors.setZero(n, 1);
@@ -96,26 +117,26 @@ DeltaBasis fit_basis(const Eigen::MatrixXd& D, double max_error) {
       return out;
     }
     // SVD of the small projection B = Q^T D
-    const Eigen::MatrixXd B = Q.transpose() * D;
-    Eigen::BDCSVD<Eigen::MatrixXd> svd(B, Eigen::ComputeThinU);
+    Eigen::BDCSVD<Eigen::MatrixXd> svd(DtQ.transpose(), Eigen::ComputeThinU);
     const Eigen::VectorXd& s = svd.singularValues();
     rank = 0;
     while (rank < s.size() && s(rank) > 0 && s(rank) > s(0) * 1e-12) ++rank;
     rank = std::max<Eigen::Index>(rank, 1);
     U = Q * svd.matrixU().leftCols(rank);
-    C = D.transpose() * U;  // exact projection of every frame onto span U
+    C = DtQ * svd.matrixU().leftCols(rank);  // = D^T U, the exact projection of every frame onto span U
     errors = scan_errors(D, U, C, max_error);
-    const auto hit = std::find_if(errors.begin(), errors.end(), [&](double e) { return e <= max_error; });
+    const bool hit = errors.back() <= max_error;
     // the top singular vectors are accurate only with some oversampling
-    // behind them: accept a size in the first half of the block, otherwise grow
-    const Eigen::Index k = Eigen::Index(hit - errors.begin());
+    // behind them: accept a size at least 8 columns short of Q, otherwise grow
+    const Eigen::Index k = Eigen::Index(errors.size());
     const bool settled = exhausted || rank < Q.cols() || Q.cols() >= full;
-    if (hit != errors.end() && (settled || k + 8 <= Q.cols())) {
-      rank = k + 1;
+    if (hit && (settled || k + 8 <= Q.cols())) {
+      rank = k;
       break;
     }
     if (settled) break;
-    block = std::max<Eigen::Index>(16, Q.cols());  // double the size
+    // a size found: grow to 16 columns beyond it; none yet: double
+    want = std::min(full, hit ? k + 16 : 2 * Q.cols());
   }
   errors.resize(std::size_t(rank));
   out.errors = errors;
