@@ -32,6 +32,13 @@ struct WriteOptions {
   //! reproducing every frame within max_error times the rest bbox diagonal
   //! (worst vertex); the weights animations then hold basis coefficients.
   double max_error = 0;
+  enum class Weights {
+    Signed,       //!< basis coefficients as they come, in [-1, 1]
+    Nonnegative,  //!< every weight in [0, 1] (importers that clamp shape keys play it): negative
+                  //!< coefficient columns shifted, the shift folded into one more target at weight 1
+  };
+  //! With a basis (max_error > 0 and a basis smaller than the frames): how its weights are written.
+  Weights weights = Weights::Nonnegative;
   //! Skinned targets: keep the skin (joints set to the bind pose, weights
   //! renormalized) instead of writing the bind-pose mesh without it.
   bool keep_target_rig = false;
@@ -72,7 +79,7 @@ struct WriteStats {
   std::size_t bytes = 0;         //!< total bytes written (.glb, or .gltf + .bin)
   int morph_targets = 0;         //!< morph targets per retargeted mesh
   int frames = 0;                //!< frames written (frames mode)
-  int basis_size = 0;            //!< max_error > 0: basis vectors used (= targets); 0 when no basis smaller than the frames meets max_error
+  int basis_size = 0;            //!< max_error > 0: basis targets written (with nonnegative weights, the offset target included); 0 when no basis smaller than the frames meets max_error
   double basis_error = 0;        //!< max_error > 0: worst vertex error / bbox diagonal
   std::size_t bytes_saved = 0;   //!< max_error > 0: bytes saved against one target per frame
   int sparse_accessors = 0;      //!< morph/weights accessors written sparse

@@ -241,6 +241,14 @@ DeltaResult BufferBuilder::add_scalars(const std::vector<float>& values, bool al
   return finish(a, reinterpret_cast<const unsigned char*>(values.data()), 4, nonzero, allow_sparse, 0);
 }
 
+std::size_t BufferBuilder::scalars_bytes(std::size_t count, std::size_t nonzero, bool allow_sparse) {
+  if (nonzero == 0) return 0;
+  const std::size_t dense_bytes = count * 4;
+  const int itype = index_type_for(count ? count - 1 : 0);
+  const std::size_t sparse_bytes = pad4(nonzero * std::size_t(component_size(itype))) + pad4(nonzero * 4);
+  return allow_sparse && sparse_bytes + kSparseJsonBytes < dense_bytes ? sparse_bytes + kSparseJsonBytes : dense_bytes;
+}
+
 DeltaResult BufferBuilder::finish(tinygltf::Accessor a, const unsigned char* packed, std::size_t element,
                                   const std::vector<std::size_t>& nonzero, bool allow_sparse, int target) {
   const std::size_t n = a.count;

@@ -58,6 +58,9 @@ class BufferBuilder {
 
   //! SCALAR float accessor (animation weights), sparse when allowed and smaller.
   DeltaResult add_scalars(const std::vector<float>& values, bool allow_sparse);
+  //! Bytes add_scalars would take for count floats of which nonzero are not
+  //! zero (the buffer, plus a sparse accessor's extra JSON).
+  static std::size_t scalars_bytes(std::size_t count, std::size_t nonzero, bool allow_sparse);
 
   std::vector<unsigned char>& data() { return data_; }
 

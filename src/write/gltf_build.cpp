@@ -7,6 +7,8 @@
 #include <set>
 #include <sstream>
 
+#include <Eigen/QR>
+
 #include "dtx/error.h"
 #include "dtx/version.h"
 #include "gltf_document.h"
@@ -412,7 +414,7 @@ void fit_delta_basis(GltfBuild& b) {
     }
     const DeltaBasis basis = fit_basis(D, opt.max_error * diag_len);
     const Index k = basis.vectors.cols();
-    if (k >= F) {
+    if (k + (opt.weights == WriteOptions::Weights::Nonnegative ? 1 : 0) >= F) {
       if (warn)
         diag.warn("write_gltf: max_error " + std::to_string(opt.max_error) + ": no basis smaller than the " +
                   std::to_string(F) + " frames meets it (" + std::to_string(F - 1) + " vectors: " +
@@ -421,20 +423,45 @@ void fit_delta_basis(GltfBuild& b) {
                                      : 0.0) +
                   " of the bbox diagonal); writing one target per frame");
     } else {
+    Eigen::MatrixXd vectors = basis.vectors;
     coefficients = basis.coefficients;
+    if (opt.weights == WriteOptions::Weights::Nonnegative) {
+      // Shift each coefficient column with negative values into [0, 1]:
+      // c = lo + w (hi - lo), so C V^T = offset + W ((hi - lo) V)^T with
+      // offset = sum lo_j v_j, one more target played at weight 1 throughout.
+      // (Columns peak at |c| = 1, so a column without negative values is already in [0, 1].)
+      Eigen::VectorXd offset = Eigen::VectorXd::Zero(3 * V);
+      bool shifted = false;
+      for (Index j = 0; j < k; ++j) {
+        const double lo = coefficients.col(j).minCoeff(), hi = coefficients.col(j).maxCoeff();
+        if (!(lo < 0)) continue;
+        shifted = true;
+        offset += lo * vectors.col(j);
+        coefficients.col(j) = ((coefficients.col(j).array() - lo) / (hi - lo)).cwiseMax(0.0).cwiseMin(1.0).matrix();
+        vectors.col(j) *= hi - lo;
+      }
+      if (shifted) {
+        vectors.conservativeResize(Eigen::NoChange, k + 1);
+        vectors.col(k) = offset;
+        coefficients.conservativeResize(Eigen::NoChange, k + 1);
+        coefficients.col(k).setOnes();
+        b.basis_offset = true;
+      }
+    }
+    const Index T = vectors.cols();
     // normals/tangents: least-squares combination of the per-frame deltas
-    // with the same coefficients, M = C (C^T C)^-1
-    const Eigen::MatrixXd M =
-        (basis.coefficients.transpose() * basis.coefficients).ldlt().solve(basis.coefficients.transpose()).transpose();
-    std::vector<TargetDeltas> out(k);
-    for (Index j = 0; j < k; ++j) {
+    // with the same coefficients, M = pinv(C)^T (the offset's column of ones
+    // may be close to the span of the others: no normal equations)
+    const Eigen::MatrixXd M = coefficients.completeOrthogonalDecomposition().pseudoInverse().transpose();
+    std::vector<TargetDeltas> out(T);
+    for (Index j = 0; j < T; ++j) {
       TargetDeltas& t = out[j];
       t.position.setZero(V, 3);
       for (const Placed& p : placed) {
         const Instance& inst = sm.instances[p.instance];
         for (int v = 0; v < inst.vertex_count; ++v) {
           const Index g = inst.first_vertex + v;
-          const Eigen::Vector3d b = basis.vectors.block(3 * g, j, 3, 1);
+          const Eigen::Vector3d b = vectors.block(3 * g, j, 3, 1);
           if (b.cwiseAbs().maxCoeff() > zero_tol) t.position.row(g) = (p.inv(v) * b).transpose();
         }
       }
@@ -449,7 +476,7 @@ void fit_delta_basis(GltfBuild& b) {
     }
     frame_deltas = std::move(deltas);  // kept to measure bytes_saved
     deltas = std::move(out);
-    stats.basis_size = int(k);
+    stats.basis_size = int(T);
     stats.basis_error = diag_len > 0 ? basis.error / diag_len : 0;
     }
   }
@@ -487,7 +514,8 @@ void weights_tracks(GltfBuild& b) {
   }
   if (coefficients.size()) {
     names.clear();
-    for (Index j = 0; j < T; ++j) names.push_back("basis_" + std::to_string(j));
+    for (Index j = 0; j < T; ++j)
+      names.push_back(b.basis_offset && j + 1 == T ? std::string("basis_offset") : "basis_" + std::to_string(j));
   }
   stats.morph_targets = int(T);
 }
@@ -980,7 +1008,7 @@ std::size_t basis_bytes_saved(const GltfBuild& b) {
   if (b.frame_deltas.empty()) return 0;
   // the same morph accessors and weights outputs, per frame and per basis
   // vector, each set encoded into a scratch buffer and measured with its JSON
-  auto measure = [&](const std::vector<TargetDeltas>& deltas, const std::vector<Eigen::MatrixXd>& weights) {
+  auto measure = [&](const std::vector<TargetDeltas>& deltas, const std::vector<Eigen::MatrixXd>& weights) -> std::size_t {
     tinygltf::Model m;
     m.asset.version = "2.0";
     m.buffers.resize(1);
@@ -1016,18 +1044,25 @@ std::size_t basis_bytes_saved(const GltfBuild& b) {
     io.WriteGltfSceneToStream(&m, json, false, false);
     return bin + json.str().size() + names;
   };
-  std::vector<Eigen::MatrixXd> one_hot, basis;
-  std::size_t offset = 0;
-  const Index F = Index(b.frame_deltas.size());
+  // per frame: the targets measured a chunk at a time (bounded scratch
+  // memory for long clips), the one-hot weights (one nonzero a key) counted
+  std::vector<Eigen::MatrixXd> basis;
+  std::size_t offset = 0, frames = 0;
+  const std::size_t F = b.frame_deltas.size();
   for (const OutputClip& c : b.content.clips) {
     const Index n = Index(c.times.size());
-    Eigen::MatrixXd w = Eigen::MatrixXd::Zero(n, F);
-    for (Index i = 0; i < n; ++i) w(i, Index(offset) + i) = 1.0;
-    one_hot.push_back(w);
+    frames += BufferBuilder::scalars_bytes(std::size_t(n) * F, std::size_t(n), b.opt.sparse);
     basis.push_back(b.coefficients.middleRows(Index(offset), n));
     offset += std::size_t(n);
   }
-  const std::size_t frames = measure(b.frame_deltas, one_hot), fitted = measure(b.deltas, basis);
+  // more than kMeasured frames: kMeasured of them evenly spread, scaled up
+  // (an estimate; encoding every frame of a long clip again took longer than the basis)
+  constexpr std::size_t kMeasured = 256;
+  std::vector<TargetDeltas> chunk;
+  for (std::size_t i = 0; i < std::min(F, kMeasured); ++i)
+    chunk.push_back(b.frame_deltas[F <= kMeasured ? i : i * (F - 1) / (kMeasured - 1)]);
+  frames += std::size_t(double(measure(chunk, {})) * double(F) / double(chunk.size()));
+  const std::size_t fitted = measure(b.deltas, basis);
   return frames > fitted ? frames - fitted : 0;
 }
 

@@ -88,6 +88,7 @@ struct GltfBuild {
   std::vector<TargetDeltas> deltas;        // one per written target
   std::vector<TargetDeltas> frame_deltas;  // with a basis: the per-frame deltas it replaced
   Eigen::MatrixXd coefficients;            // frames by targets (basis); empty: one target per frame
+  bool basis_offset = false;               // nonnegative weights: the last basis target is the offset (weight 1)
   Index T = 0;                             // targets written per retargeted mesh
   WriteStats stats;
   // start_document onwards

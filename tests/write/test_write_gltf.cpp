@@ -462,6 +462,44 @@ TEST_CASE("CesiumMan: keep_target_rig, quantize, max_error and gltf+bin outputs 
     test::require_valid(file);
     check_frames_with_three(file, l, content, stats, 1e-3 * diag + 1e-5 * diag);
   }
+  SECTION("max_error: nonnegative weights (the default) stay in [0, 1], signed ones do not") {
+    // every weight the written animations hold, read back by dtx
+    auto weights_range = [](const std::string& file) {
+      Diagnostics rd;
+      const Asset back = read_asset(file, rd);
+      double lo = 1e300, hi = -1e300;
+      for (const Animation& a : back.animations)
+        for (const Channel& c : a.channels)
+          if (c.path == AnimPath::Weights) lo = std::min(lo, c.output.minCoeff()), hi = std::max(hi, c.output.maxCoeff());
+      return std::pair{lo, hi};
+    };
+    WriteOptions opt;
+    opt.max_error = 1e-4;
+    REQUIRE(opt.weights == WriteOptions::Weights::Nonnegative);
+    const std::string file = test::out_dir() + "/cesium_basis_nonnegative.glb";
+    Diagnostics d;
+    const WriteStats stats = write_gltf(file, l.asset, l.scene, content, opt, d);
+    CHECK(stats.basis_error <= 1e-4);
+    const auto [lo, hi] = weights_range(file);
+    CHECK(lo >= 0.0);
+    CHECK(hi <= 1.0);
+    CHECK(hi == 1.0);  // the offset target plays at weight 1
+    const tinygltf::Model m = load_model(file);
+    REQUIRE(m.meshes[0].extras.Has("targetNames"));
+    const auto& names = m.meshes[0].extras.Get("targetNames");
+    CHECK(names.Get(int(names.ArrayLen()) - 1).Get<std::string>() == "basis_offset");
+    test::require_valid(file);
+    check_frames_with_three(file, l, content, stats, stats.basis_error * diag + 1e-5 * diag);
+
+    opt.weights = WriteOptions::Weights::Signed;
+    const std::string signed_file = test::out_dir() + "/cesium_basis_signed.glb";
+    const WriteStats ss = write_gltf(signed_file, l.asset, l.scene, content, opt, d);
+    CHECK(ss.basis_size + 1 == stats.basis_size);  // no offset target
+    CHECK(ss.basis_error == Approx(stats.basis_error).epsilon(1e-9));
+    CHECK(weights_range(signed_file).first < 0.0);
+    test::require_valid(signed_file);
+    check_frames_with_three(signed_file, l, content, ss, ss.basis_error * diag + 1e-5 * diag);
+  }
   SECTION("gltf + bin, step interpolation") {
     WriteOptions opt;
     opt.interpolation = Interpolation::Step;
