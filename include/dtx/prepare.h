@@ -4,6 +4,7 @@
 //! mesh, and report defects (components, degenerate/duplicate triangles,
 //! non-manifold edges) without ever failing on them.
 
+#include <utility>
 #include <vector>
 
 #include "dtx/mesh.h"
@@ -58,6 +59,20 @@ MeshReport analyze(const TriMesh& mesh);
 //! right angle). Rigid motion folds nothing. Zero-area triangles are not
 //! counted.
 int flipped_triangles(const TriMesh& rest, const Points& posed);
+
+//! flipped_triangles for many poses of one rest mesh: the edge neighbours and
+//! their rest normals are found once (the mesh is referenced, not copied: it
+//! must outlive the counter); count() costs one normal per triangle.
+class FoldCounter {
+ public:
+  explicit FoldCounter(const TriMesh& rest);
+  //! flipped_triangles(rest, posed); 0 when posed has another vertex count. Thread-safe.
+  int count(const Points& posed) const;
+
+ private:
+  const TriMesh& rest_;
+  std::vector<std::pair<int, int>> pairs_;  // edge neighbours not folded at rest
+};
 
 //! Component id per triangle (triangles sharing a vertex are connected);
 //! ids are 0..count-1 in order of first appearance. A triangle with an

@@ -110,9 +110,22 @@ MeshReport analyze(const TriMesh& mesh) {
   return r;
 }
 
-int flipped_triangles(const TriMesh& rest, const Points& posed) {
+namespace {
+// unit normal per triangle (zero for invalid or zero-area ones)
+void triangle_normals(const TriMesh& rest, const Points& V, Eigen::MatrixX3d& N) {
   const Eigen::Index nv = rest.V.rows(), nf = rest.F.rows();
-  if (posed.rows() != nv) return 0;
+  N.setZero(nf, 3);
+  for (Eigen::Index f = 0; f < nf; ++f) {
+    const int a = rest.F(f, 0), b = rest.F(f, 1), c = rest.F(f, 2);
+    if (a < 0 || b < 0 || c < 0 || a >= nv || b >= nv || c >= nv) continue;
+    const Eigen::Vector3d n = (V.row(b) - V.row(a)).cross(V.row(c) - V.row(a));
+    if (n.squaredNorm() > 0) N.row(f) = n.normalized();
+  }
+}
+}  // namespace
+
+FoldCounter::FoldCounter(const TriMesh& rest) : rest_(rest) {
+  const Eigen::Index nv = rest.V.rows(), nf = rest.F.rows();
   // edge -> the triangles on it, by sorting (edge key, triangle)
   std::vector<std::pair<std::uint64_t, int>> edges;
   edges.reserve(static_cast<std::size_t>(3 * nf));
@@ -124,33 +137,39 @@ int flipped_triangles(const TriMesh& rest, const Points& posed) {
       edges.emplace_back(lo << 32 | hi, static_cast<int>(f));
     }
   std::sort(edges.begin(), edges.end());
-  auto normals = [&](const Points& V) {
-    Eigen::MatrixX3d N = Eigen::MatrixX3d::Zero(nf, 3);
-    for (Eigen::Index f = 0; f < nf; ++f) {
-      const int a = rest.F(f, 0), b = rest.F(f, 1), c = rest.F(f, 2);
-      if (a < 0 || b < 0 || c < 0 || a >= nv || b >= nv || c >= nv) continue;
-      const Eigen::Vector3d n = (V.row(b) - V.row(a)).cross(V.row(c) - V.row(a));
-      if (n.squaredNorm() > 0) N.row(f) = n.normalized();
-    }
-    return N;
-  };
   // A triangle is folded when some edge neighbour's normal makes more than
   // 90 degrees with its own (a crease sharper than a right angle, a spike or
   // an inverted triangle) and did not at rest. Dihedral angles survive rigid
-  // motion, so rotating a part folds nothing.
-  const Eigen::MatrixX3d N0 = normals(rest.V), N1 = normals(posed);
-  std::vector<char> folded(static_cast<std::size_t>(nf), 0);
+  // motion, so rotating a part folds nothing. Only the neighbour pairs not
+  // folded at rest can fold.
+  Eigen::MatrixX3d N0;
+  triangle_normals(rest, rest.V, N0);
   for (std::size_t i = 0; i < edges.size();) {
     std::size_t j = i;
     while (j < edges.size() && edges[j].first == edges[i].first) ++j;
     for (std::size_t p = i; p < j; ++p)
       for (std::size_t q = p + 1; q < j; ++q) {
         const int s0 = edges[p].second, s1 = edges[q].second;
-        if (N1.row(s0).dot(N1.row(s1)) < 0 && N0.row(s0).dot(N0.row(s1)) >= 0) folded[s0] = folded[s1] = 1;
+        if (N0.row(s0).dot(N0.row(s1)) >= 0) pairs_.emplace_back(s0, s1);
       }
     i = j;
   }
+}
+
+int FoldCounter::count(const Points& posed) const {
+  const Eigen::Index nf = rest_.F.rows();
+  if (posed.rows() != rest_.V.rows()) return 0;
+  Eigen::MatrixX3d N1;
+  triangle_normals(rest_, posed, N1);
+  std::vector<char> folded(static_cast<std::size_t>(nf), 0);
+  for (const auto& [s0, s1] : pairs_)
+    if (N1.row(s0).dot(N1.row(s1)) < 0) folded[std::size_t(s0)] = folded[std::size_t(s1)] = 1;
   return static_cast<int>(std::count(folded.begin(), folded.end(), 1));
+}
+
+int flipped_triangles(const TriMesh& rest, const Points& posed) {
+  if (posed.rows() != rest.V.rows()) return 0;
+  return FoldCounter(rest).count(posed);
 }
 
 }  // namespace dtx

@@ -119,4 +119,10 @@ TEST_CASE("flipped_triangles counts folds, not rigid motion") {
   spike(0, 0) = 2.5;  // corner vertex dragged across the grid: its triangles turn over
   spike(0, 1) = 2.5;
   CHECK(dtx::flipped_triangles(m, spike) >= 1);
+  // one counter for many poses gives the same counts
+  const dtx::FoldCounter folds(m);
+  CHECK(folds.count(m.V) == 0);
+  CHECK(folds.count(m.V * R.transpose()) == 0);
+  CHECK(folds.count(spike) == dtx::flipped_triangles(m, spike));
+  CHECK(folds.count(m.V) == 0);
 }
