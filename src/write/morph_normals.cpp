@@ -50,10 +50,12 @@ Eigen::Matrix3d polar_rotation(const Eigen::Matrix3d& M) {
   const double det = M.determinant();
   if (n > 0 && det > 1e-9 * n * n * n) {
     Eigen::Matrix3d X = M / n;
+    double change = 1;
     for (int it = 0; it < 30; ++it) {
-      const double g = std::cbrt(1.0 / std::abs(X.determinant()));
+      // near convergence the scaling is 1 to rounding: skip its cube root
+      const double g = change < 1e-3 ? 1.0 : std::cbrt(1.0 / std::abs(X.determinant()));
       const Eigen::Matrix3d Y = 0.5 * (g * X + X.inverse().transpose() / g);
-      const double change = (Y - X).cwiseAbs().maxCoeff();
+      change = (Y - X).cwiseAbs().maxCoeff();
       X = Y;
       if (change < 1e-14) break;
     }
