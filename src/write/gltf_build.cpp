@@ -333,59 +333,73 @@ void place_instances(GltfBuild& b) {
   }
 }
 
-void compute_deltas(GltfBuild& b) {
-  auto& sm = b.sm;
-  auto& diag = b.diag;
-  auto& V = b.V;
-  auto& shapes = b.shapes;
-  auto& diag_len = b.diag_len;
-  auto& zero_tol = b.zero_tol;
-  auto& placed = b.placed;
-  auto& any_normals = b.any_normals;
-  auto& any_tangents = b.any_tangents;
-  auto& rest_normals = b.rest_normals;
-  auto& deltas = b.deltas;
-  std::optional<NormalRotator> rotator;
-  if (any_normals) rotator.emplace(sm.mesh, rest_normals, 1e-6 * diag_len);
-  auto deltas_of = [&](const Points& shape) {
-    TargetDeltas d;
-    d.position.setZero(V, 3);
-    if (any_normals) d.normal.setZero(V, 3);
-    if (any_tangents) d.tangent.setZero(V, 3);
-    std::vector<Eigen::Quaterniond> R;
-    if (rotator) R = rotator->rotations(shape);
-    for (const Placed& p : placed) {
-      const Instance& inst = sm.instances[p.instance];
-      for (int v = 0; v < inst.vertex_count; ++v) {
-        const Index g = inst.first_vertex + v;
-        if ((shape.row(g) - sm.mesh.V.row(g)).cwiseAbs().maxCoeff() > zero_tol)
-          d.position.row(g) = (p.inv(v) * (shape.row(g) - sm.mesh.V.row(g)).transpose()).transpose();
-        if (p.normal.rows()) {
-          const Eigen::Vector3d n0 = p.normal.row(v).transpose().head<3>();
-          const Eigen::Vector3d nw = rest_normals.row(g).transpose();
-          if (nw.squaredNorm() > 0 && !R[g].coeffs().isApprox(Eigen::Quaterniond::Identity().coeffs(), 1e-12)) {
-            Eigen::Vector3d n1 = p.lin(v).transpose() * (R[g] * nw);
-            n1 = n1.normalized() * n0.norm();
-            d.normal.row(g) = (n1 - n0).transpose();
-            if (p.tangent.rows()) {
-              const Eigen::Vector3d t0 = p.tangent.row(v).transpose().head<3>();
-              Eigen::Vector3d t1 = p.inv(v) * (R[g] * (p.lin(v) * t0));
-              if (t1.norm() > 0) t1 = t1.normalized() * t0.norm();
-              d.tangent.row(g) = (t1 - t0).transpose();
-            }
+namespace {
+
+// The morph deltas of one posed shape: positions in each instance's stored
+// space, normals and tangents rotated with the surface (rotator: null
+// without normals).
+TargetDeltas deltas_of(const GltfBuild& b, const NormalRotator* rotator, const Points& shape) {
+  const auto& sm = b.sm;
+  const Index V = b.V;
+  TargetDeltas d;
+  d.position.setZero(V, 3);
+  if (b.any_normals) d.normal.setZero(V, 3);
+  if (b.any_tangents) d.tangent.setZero(V, 3);
+  std::vector<Eigen::Quaterniond> R;
+  if (rotator) R = rotator->rotations(shape);
+  for (const Placed& p : b.placed) {
+    const Instance& inst = sm.instances[p.instance];
+    for (int v = 0; v < inst.vertex_count; ++v) {
+      const Index g = inst.first_vertex + v;
+      if ((shape.row(g) - sm.mesh.V.row(g)).cwiseAbs().maxCoeff() > b.zero_tol)
+        d.position.row(g) = (p.inv(v) * (shape.row(g) - sm.mesh.V.row(g)).transpose()).transpose();
+      if (p.normal.rows()) {
+        const Eigen::Vector3d n0 = p.normal.row(v).transpose().head<3>();
+        const Eigen::Vector3d nw = b.rest_normals.row(g).transpose();
+        if (nw.squaredNorm() > 0 && !R[g].coeffs().isApprox(Eigen::Quaterniond::Identity().coeffs(), 1e-12)) {
+          Eigen::Vector3d n1 = p.lin(v).transpose() * (R[g] * nw);
+          n1 = n1.normalized() * n0.norm();
+          d.normal.row(g) = (n1 - n0).transpose();
+          if (p.tangent.rows()) {
+            const Eigen::Vector3d t0 = p.tangent.row(v).transpose().head<3>();
+            Eigen::Vector3d t1 = p.inv(v) * (R[g] * (p.lin(v) * t0));
+            if (t1.norm() > 0) t1 = t1.normalized() * t0.norm();
+            d.tangent.row(g) = (t1 - t0).transpose();
           }
         }
       }
     }
-    return d;
-  };
-
-  deltas.reserve(shapes.size());
-  for (std::size_t s = 0; s < shapes.size(); ++s) {
-    Diagnostics::check_interrupt();
-    deltas.push_back(deltas_of(*shapes[s]));
-    diag.progress("write targets", long(s + 1), long(shapes.size()));
   }
+  return d;
+}
+
+std::optional<NormalRotator> normal_rotator(const GltfBuild& b) {
+  std::optional<NormalRotator> rotator;
+  if (b.any_normals) rotator.emplace(b.sm.mesh, b.rest_normals, 1e-6 * b.diag_len);
+  return rotator;
+}
+
+// One target per shape.
+void all_deltas(GltfBuild& b) {
+  const std::optional<NormalRotator> rotator = normal_rotator(b);
+  b.deltas.reserve(b.shapes.size());
+  for (std::size_t s = 0; s < b.shapes.size(); ++s) {
+    Diagnostics::check_interrupt();
+    b.deltas.push_back(deltas_of(b, rotator ? &*rotator : nullptr, *b.shapes[s]));
+    b.diag.progress("write targets", long(s + 1), long(b.shapes.size()));
+  }
+}
+
+// bytes_saved encodes at most this many per-frame targets, evenly spread, and scales the figure
+constexpr std::size_t kMeasuredFrames = 256;
+
+}  // namespace
+
+void compute_deltas(GltfBuild& b) {
+  // with a basis the frames' deltas are made (and dropped) while the basis
+  // targets are assembled: fit_delta_basis
+  if (b.frames_mode && b.opt.max_error > 0) return;
+  all_deltas(b);
 }
 
 void fit_delta_basis(GltfBuild& b) {
@@ -422,6 +436,7 @@ void fit_delta_basis(GltfBuild& b) {
                                      ? basis.errors[std::size_t(F - 2)] / diag_len
                                      : 0.0) +
                   " of the bbox diagonal); writing one target per frame");
+      all_deltas(b);
     } else {
     Eigen::MatrixXd vectors = basis.vectors;
     coefficients = basis.coefficients;
@@ -457,6 +472,8 @@ void fit_delta_basis(GltfBuild& b) {
     for (Index j = 0; j < T; ++j) {
       TargetDeltas& t = out[j];
       t.position.setZero(V, 3);
+      if (any_normals) t.normal.setZero(V, 3);
+      if (any_tangents) t.tangent.setZero(V, 3);
       for (const Placed& p : placed) {
         const Instance& inst = sm.instances[p.instance];
         for (int v = 0; v < inst.vertex_count; ++v) {
@@ -465,16 +482,23 @@ void fit_delta_basis(GltfBuild& b) {
           if (b.cwiseAbs().maxCoeff() > zero_tol) t.position.row(g) = (p.inv(v) * b).transpose();
         }
       }
-      if (any_normals) {
-        t.normal.setZero(V, 3);
-        for (Index f = 0; f < F; ++f) t.normal += M(f, j) * deltas[f].normal;
-      }
-      if (any_tangents) {
-        t.tangent.setZero(V, 3);
-        for (Index f = 0; f < F; ++f) t.tangent += M(f, j) * deltas[f].tangent;
-      }
     }
-    frame_deltas = std::move(deltas);  // kept to measure bytes_saved
+    // each frame's deltas once: its normals and tangents added to every
+    // target's, a few frames kept to measure bytes_saved
+    const std::optional<NormalRotator> rotator = normal_rotator(b);
+    const std::size_t measured = std::min(std::size_t(F), kMeasuredFrames);
+    for (std::size_t i = 0, f = 0; f < std::size_t(F); ++f) {
+      Diagnostics::check_interrupt();
+      if (!any_normals && !any_tangents && i == measured) break;
+      TargetDeltas d = deltas_of(b, rotator ? &*rotator : nullptr, *shapes[f]);
+      for (Index j = 0; j < T; ++j) {
+        if (any_normals) out[j].normal += M(Index(f), j) * d.normal;
+        if (any_tangents) out[j].tangent += M(Index(f), j) * d.tangent;
+      }
+      if (i < measured && f == (std::size_t(F) <= kMeasuredFrames ? i : i * (std::size_t(F) - 1) / (kMeasuredFrames - 1)))
+        frame_deltas.push_back(std::move(d)), ++i;
+      diag.progress("write targets", long(f + 1), long(F));
+    }
     deltas = std::move(out);
     stats.basis_size = int(T);
     stats.basis_error = diag_len > 0 ? basis.error / diag_len : 0;
@@ -1048,20 +1072,16 @@ std::size_t basis_bytes_saved(const GltfBuild& b) {
   // memory for long clips), the one-hot weights (one nonzero a key) counted
   std::vector<Eigen::MatrixXd> basis;
   std::size_t offset = 0, frames = 0;
-  const std::size_t F = b.frame_deltas.size();
+  const std::size_t F = b.shapes.size();
   for (const OutputClip& c : b.content.clips) {
     const Index n = Index(c.times.size());
     frames += BufferBuilder::scalars_bytes(std::size_t(n) * F, std::size_t(n), b.opt.sparse);
     basis.push_back(b.coefficients.middleRows(Index(offset), n));
     offset += std::size_t(n);
   }
-  // more than kMeasured frames: kMeasured of them evenly spread, scaled up
-  // (an estimate; encoding every frame of a long clip again took longer than the basis)
-  constexpr std::size_t kMeasured = 256;
-  std::vector<TargetDeltas> chunk;
-  for (std::size_t i = 0; i < std::min(F, kMeasured); ++i)
-    chunk.push_back(b.frame_deltas[F <= kMeasured ? i : i * (F - 1) / (kMeasured - 1)]);
-  frames += std::size_t(double(measure(chunk, {})) * double(F) / double(chunk.size()));
+  // more than kMeasuredFrames frames: that many of them evenly spread
+  // (fit_delta_basis kept them), scaled up: an estimate
+  frames += std::size_t(double(measure(b.frame_deltas, {})) * double(F) / double(b.frame_deltas.size()));
   const std::size_t fitted = measure(b.deltas, basis);
   return frames > fitted ? frames - fitted : 0;
 }
