@@ -53,8 +53,14 @@ Eigen::Matrix3d polar_rotation(const Eigen::Matrix3d& M) {
     double change = 1;
     for (int it = 0; it < 30; ++it) {
       // near convergence the scaling is 1 to rounding: skip its cube root
-      const double g = change < 1e-3 ? 1.0 : std::cbrt(1.0 / std::abs(X.determinant()));
-      const Eigen::Matrix3d Y = 0.5 * (g * X + X.inverse().transpose() / g);
+      // X^-T = cofactor(X) / det(X)
+      Eigen::Matrix3d cof;
+      cof.col(0) = X.col(1).cross(X.col(2));
+      cof.col(1) = X.col(2).cross(X.col(0));
+      cof.col(2) = X.col(0).cross(X.col(1));
+      const double d = X.col(0).dot(cof.col(0));
+      const double g = change < 1e-3 ? 1.0 : std::cbrt(1.0 / std::abs(d));
+      const Eigen::Matrix3d Y = 0.5 * (g * X + cof / (d * g));
       change = (Y - X).cwiseAbs().maxCoeff();
       X = Y;
       if (change < 1e-14) break;
