@@ -127,8 +127,12 @@ std::vector<Eigen::Quaterniond> NormalRotator::rotations(const Points& deformed)
   // rotated rest area-weighted normal onto the deformed one (flat shading
   // stays flat).
   const int nf = int(F_.rows()), nv = int(rest_sum_.rows());
-  Eigen::MatrixX3d area(nf, 3);
-  std::vector<Eigen::Matrix3d> cov(nf);
+  // per-frame scratch kept between calls (a frame of a 44k-triangle mesh is
+  // 4 MB: freshly mapped every frame, its page faults cost more than the work)
+  thread_local Eigen::MatrixX3d area;
+  thread_local std::vector<Eigen::Matrix3d> cov;
+  area.resize(nf, 3);
+  cov.resize(std::size_t(nf));
   for (int f = 0; f < nf; ++f) {
     const Eigen::Matrix3d D = triangle_frame(deformed, F_, f);
     area.row(f) = D.col(0).cross(D.col(1)).transpose();
