@@ -53,6 +53,7 @@ find_package(xxhash REQUIRED)       # cmake/Findxxhash.cmake (Debian ships only 
 find_package(PNG REQUIRED)
 find_package(Threads REQUIRED)
 find_package(assimp 5 REQUIRED)       # FBX and COLLADA reader (src/read/assimp_*)
+find_package(ZLIB REQUIRED)            # the FBX record tree's compressed arrays (src/read/assimp_fbx_tree.cpp)
 find_path(TINYGLTF_INCLUDE_DIR tiny_gltf.h REQUIRED)
 find_path(NANOFLANN_INCLUDE_DIR nanoflann.hpp REQUIRED)
 if(DTX_BUILD_CLI)
@@ -135,7 +136,7 @@ target_include_directories(dtx_gltf INTERFACE $<BUILD_INTERFACE:${TINYGLTF_INCLU
 # src/json: JSON parsing that refuses duplicate keys, for every JSON input (internal).
 dtx_stage(json INTERNAL DEPS core PRIVATE_LIBS ${_json})
 dtx_stage(read HEADERS asset.h DEPS gltf json core
-          PRIVATE_INCLUDES ${TINYGLTF_INCLUDE_DIR} PRIVATE_LIBS draco::draco OpenMeshCore assimp::assimp ${_json})
+          PRIVATE_INCLUDES ${TINYGLTF_INCLUDE_DIR} PRIVATE_LIBS draco::draco OpenMeshCore assimp::assimp ZLIB::ZLIB ${_json})
 dtx_stage(prepare DEPS core)
 dtx_stage(sample DEPS read core)
 dtx_stage(correspond HEADERS correspondence_cache.h markers.h DEPS prepare json core

@@ -4,7 +4,7 @@ set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 pkgs=(build-essential cmake ccache pkg-config libtinygltf-dev libeigen3-dev libdraco-dev
       libopenmesh-dev libcli11-dev catch2 libsuitesparse-dev libopenblas-dev nlohmann-json3-dev
-      libnanoflann-dev libxxhash-dev libassimp-dev libpng-dev clang libclang-rt-14-dev python3 python3-jsonschema python3-yaml
+      libnanoflann-dev libxxhash-dev libassimp-dev zlib1g-dev libpng-dev clang libclang-rt-14-dev python3 python3-jsonschema python3-yaml
       nodejs npm)
 missing=()
 for p in "${pkgs[@]}"; do

@@ -7,13 +7,16 @@
 #include <assimp/scene.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <regex>
 #include <set>
 
+#include "assimp_fbx_tree.h"
 #include "dtx/error.h"
 
 namespace dtx {
@@ -56,121 +59,109 @@ int fbx_version(const std::string& head) {
 
 constexpr double kFbxTicksPerSecond = 46186158000.0;
 
-//! LocalStart of every FBX AnimationStack, by take name, in seconds: Assimp
-//! gives keys relative to it and drops it, so the reader puts it back (clips
-//! keep the file's own times). Binary: a walk over the record tree (Objects >
-//! AnimationStack > Properties70 > P "LocalStart"); ASCII: the same records
-//! as text. Empty when the file has none (then Assimp's times stand).
+//! One blend-shape channel of a mesh geometry as the file stores it: its
+//! shapes' control-point indexes and deltas (3 per index), and FullWeights.
+struct FbxShape {
+  std::vector<double> indexes, deltas;
+};
+struct FbxChannel {
+  std::string name;
+  std::vector<double> full_weights;
+  std::vector<FbxShape> shapes;
+};
+struct FbxBlendGeometry {
+  std::string name;
+  std::vector<double> points;  //!< control points, 3 per point
+  std::vector<FbxChannel> channels;
+};
+
+//! What Assimp 5.2 drops or reads wrong, from the file's own record tree
+//! (src/read/assimp_fbx_tree.h):
+//! * LocalStart of every AnimationStack, by take name, in seconds: Assimp
+//!   gives keys relative to it and drops it, so the reader puts it back (clips
+//!   keep the file's own times); none when the file has none.
+//! * Model InheritType, which Assimp ignores (see scale_inheritance_gap).
+//! * Blend shapes (Geometry Mesh < Deformer BlendShape < BlendShapeChannel <
+//!   Geometry Shape, by OO connections), for their FullWeights, which Assimp
+//!   ignores (see per_vertex_weights).
 struct FbxFacts {
   std::map<std::string, double> take_starts;  //!< AnimationStack LocalStart, seconds
   std::map<std::string, int> inherit_type;    //!< Model InheritType (0 RrSs, 1 RSrs, 2 Rrs)
+  std::vector<FbxBlendGeometry> blend_geometries;
 };
 
 FbxFacts fbx_facts(const std::string& path) {
   FbxFacts facts;
-  std::map<std::string, double>& starts = facts.take_starts;
   std::ifstream in(path, std::ios::binary);
-  const std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  static const char kMagic[] = "Kaydara FBX Binary  ";
-  if (data.size() >= 27 && data.compare(0, sizeof kMagic - 1, kMagic) == 0) {
-    std::uint32_t version = 0;
-    std::memcpy(&version, data.data() + 23, 4);
-    const bool wide = version >= 7500;
-    const std::size_t head = wide ? 25 : 13;
-    auto u = [&](std::size_t at, bool w) -> std::uint64_t {
-      if (at + (w ? 8 : 4) > data.size()) return 0;
-      if (w) {
-        std::uint64_t v;
-        std::memcpy(&v, data.data() + at, 8);
-        return v;
-      }
-      std::uint32_t v;
-      std::memcpy(&v, data.data() + at, 4);
-      return v;
-    };
-    struct Record {
-      std::size_t props, children, end;
-      std::uint64_t nprops;
-      std::string name;
-    };
-    auto record = [&](std::size_t at, Record& r) {
-      if (at + head > data.size()) return false;
-      r.end = std::size_t(u(at, wide));
-      r.nprops = u(at + (wide ? 8 : 4), wide);
-      const std::size_t plen = std::size_t(u(at + (wide ? 16 : 8), wide));
-      const std::size_t nlen = std::uint8_t(data[at + head - 1]);
-      if (r.end == 0 || r.end > data.size() || r.end <= at) return false;
-      r.name = data.substr(at + head, nlen);
-      r.props = at + head + nlen;
-      r.children = r.props + plen;
-      return r.children <= r.end;
-    };
-    // Properties as strings ('S') and integers ('L', 'I'); arrays skipped.
-    auto props = [&](const Record& r, std::vector<std::string>& strs, std::vector<long long>& ints) {
-      std::size_t at = r.props;
-      for (std::uint64_t i = 0; i < r.nprops && at < r.children; ++i) {
-        const char t = data[at++];
-        switch (t) {
-          case 'S': case 'R': {
-            const std::size_t n = std::size_t(u(at, false));
-            strs.push_back(data.substr(at + 4, std::min(n, data.size() - std::min(data.size(), at + 4))));
-            at += 4 + n;
-            break;
-          }
-          case 'L': { long long v; std::memcpy(&v, data.data() + at, 8); ints.push_back(v); at += 8; break; }
-          case 'I': { std::int32_t v; std::memcpy(&v, data.data() + at, 4); ints.push_back(v); at += 4; break; }
-          case 'Y': at += 2; break;
-          case 'C': at += 1; break;
-          case 'F': at += 4; break;
-          case 'D': at += 8; break;
-          case 'f': case 'd': case 'l': case 'i': case 'b': at += 12 + std::size_t(u(at + 8, false)); break;
-          default: return;
-        }
-      }
-    };
-    auto children = [&](std::size_t from, std::size_t end, auto&& visit) {
-      Record r;
-      for (std::size_t at = from; at < end && record(at, r); at = r.end) visit(r);
-    };
-    children(27, data.size(), [&](const Record& top) {
-      if (top.name != "Objects") return;
-      children(top.children, top.end, [&](const Record& obj) {
-        if (obj.name != "AnimationStack" && obj.name != "Model") return;
-        std::vector<std::string> strs;
-        std::vector<long long> ints;
-        props(obj, strs, ints);
-        if (strs.empty()) return;
-        const std::string name = strs[0].substr(0, strs[0].find('\0'));  // "name\0\1AnimStack"
-        children(obj.children, obj.end, [&](const Record& p70) {
-          if (p70.name != "Properties70") return;
-          children(p70.children, p70.end, [&](const Record& p) {
-            std::vector<std::string> ps;
-            std::vector<long long> pi;
-            props(p, ps, pi);
-            if (ps.empty() || pi.empty()) return;
-            if (obj.name == "AnimationStack" && ps[0] == "LocalStart") starts[name] = double(pi.back()) / kFbxTicksPerSecond;
-            if (obj.name == "Model" && ps[0] == "InheritType") facts.inherit_type[name] = int(pi.back());
-          });
-        });
-      });
-    });
-    return facts;
+  std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const fbx::Tree tree(std::move(data), path);
+  const fbx::Node* objects = tree.root().child("Objects");
+  if (!objects) return facts;
+  // Objects by id (FBX 7: an integer first property; FBX 6: the name string).
+  auto key = [](const fbx::Property& p) { return p.type == 'S' ? p.s : std::to_string(p.i); };
+  auto name_of = [](const fbx::Node& n) {
+    for (const fbx::Property& p : n.props)
+      if (p.type == 'S') return fbx::object_name(p.s);
+    return std::string();
+  };
+  auto class_of = [](const fbx::Node& n) {
+    for (auto p = n.props.rbegin(); p != n.props.rend(); ++p)
+      if (p->type == 'S') return p->s;
+    return std::string();
+  };
+  std::map<std::string, const fbx::Node*> by_id;
+  for (const fbx::Node& obj : objects->children) {
+    if (obj.props.empty()) continue;
+    by_id[key(obj.props[0])] = &obj;
+    if (obj.name != "AnimationStack" && obj.name != "Model") continue;
+    const std::string name = name_of(obj);
+    const fbx::Node* p70 = obj.child("Properties70");
+    if (!p70) continue;
+    for (const fbx::Node& p : p70->children) {
+      if (p.name != "P" || p.props.size() < 5 || p.props[0].type != 'S') continue;
+      const fbx::Property& v = p.props.back();
+      if (v.type != 'L' && v.type != 'D') continue;
+      if (obj.name == "AnimationStack" && p.props[0].s == "LocalStart") facts.take_starts[name] = v.number() / kFbxTicksPerSecond;
+      if (obj.name == "Model" && p.props[0].s == "InheritType") facts.inherit_type[name] = int(v.number());
+    }
   }
-  static const std::regex kStack(R"re(AnimationStack:\s*-?\d+\s*,\s*"(?:AnimStack::)?([^"]*)"[^{]*\{)re");
-  static const std::regex kStart(R"re(P:\s*"LocalStart"\s*,[^\n]*,\s*(-?\d+)\s*\n)re");
-  for (auto it = std::sregex_iterator(data.begin(), data.end(), kStack); it != std::sregex_iterator(); ++it) {
-    const std::size_t body = std::size_t(it->position(0) + it->length(0));
-    const std::string block = data.substr(body, data.find("\n\t}", body) - body);
-    std::smatch m;
-    if (std::regex_search(block, m, kStart)) starts[(*it)[1].str()] = std::stod(m[1].str()) / kFbxTicksPerSecond;
-  }
-  static const std::regex kModel(R"re(Model:\s*-?\d+\s*,\s*"(?:Model::)?([^"]*)"[^{]*\{)re");
-  static const std::regex kInherit(R"re(P:\s*"InheritType"\s*,[^\n]*,\s*(\d+)\s*\n)re");
-  for (auto it = std::sregex_iterator(data.begin(), data.end(), kModel); it != std::sregex_iterator(); ++it) {
-    const std::size_t body = std::size_t(it->position(0) + it->length(0));
-    const std::string block = data.substr(body, data.find("\n\t}", body) - body);
-    std::smatch m;
-    if (std::regex_search(block, m, kInherit)) facts.inherit_type[(*it)[1].str()] = std::stoi(m[1].str());
+  // OO connections: the objects connected to each object, in file order.
+  std::map<std::string, std::vector<const fbx::Node*>> sources;
+  if (const fbx::Node* connections = tree.root().child("Connections"))
+    for (const fbx::Node& c : connections->children) {
+      if ((c.name != "C" && c.name != "Connect") || c.props.size() < 3 || c.props[0].type != 'S' || c.props[0].s != "OO")
+        continue;
+      auto child = by_id.find(key(c.props[1]));
+      if (child != by_id.end()) sources[key(c.props[2])].push_back(child->second);
+    }
+  auto connected = [&](const fbx::Node& to, const char* record, const char* cls) {
+    std::vector<const fbx::Node*> out;
+    auto it = sources.find(key(to.props[0]));
+    if (it != sources.end())
+      for (const fbx::Node* n : it->second)
+        if (n->name == record && class_of(*n) == cls) out.push_back(n);
+    return out;
+  };
+  auto numbers = [&](const fbx::Node& n, const char* record) {
+    const fbx::Node* r = n.child(record);
+    return r ? tree.numbers(*r) : std::vector<double>{};
+  };
+  for (const fbx::Node& obj : objects->children) {
+    if (obj.name != "Geometry" || obj.props.empty() || class_of(obj) != "Mesh") continue;
+    FbxBlendGeometry g;
+    for (const fbx::Node* bs : connected(obj, "Deformer", "BlendShape"))
+      for (const fbx::Node* ch : connected(*bs, "Deformer", "BlendShapeChannel")) {
+        FbxChannel c;
+        c.name = name_of(*ch);
+        c.full_weights = numbers(*ch, "FullWeights");
+        for (const fbx::Node* shape : connected(*ch, "Geometry", "Shape"))
+          c.shapes.push_back({numbers(*shape, "Indexes"), numbers(*shape, "Vertices")});
+        g.channels.push_back(std::move(c));
+      }
+    if (g.channels.empty()) continue;
+    g.name = name_of(obj);
+    g.points = numbers(obj, "Vertices");
+    facts.blend_geometries.push_back(std::move(g));
   }
   return facts;
 }
@@ -466,9 +457,91 @@ class AssimpConverter {
         }
         if (!t.normal.allFinite()) t.normal.resize(0, 3);
       }
+      if (const auto [g, ch] = fbx_channel(src, name, what); ch) per_vertex_weights(src, am, *g, *ch, what, t);
       mesh.target_names.push_back(name);
       prim.targets.push_back(std::move(t));
     }
+  }
+
+  //! The file's channel behind an Assimp blend shape, where its FullWeights
+  //! are not all 100 (the only case Assimp reads wrong); null otherwise.
+  std::pair<const FbxBlendGeometry*, const FbxChannel*> fbx_channel(const aiMesh& src, const std::string& name,
+                                                                    const std::string& what) {
+    const FbxBlendGeometry* geometry = nullptr;
+    const FbxChannel* channel = nullptr;
+    for (const FbxBlendGeometry& g : fbx.blend_geometries) {
+      if (g.name != src.mName.C_Str()) continue;
+      for (const FbxChannel& c : g.channels) {
+        if (c.name != name || std::all_of(c.full_weights.begin(), c.full_weights.end(), [](double w) { return w == 100.0; }))
+          continue;
+        if (channel)
+          unsupported(what + ": blend-shape channel '" + name + "' has FullWeights other than 100 and " +
+                      "several geometries named '" + g.name + "' have it, so which one Assimp read is ambiguous");
+        geometry = &g, channel = &c;
+      }
+    }
+    if (channel) weighted_.insert(channel);
+    return {geometry, channel};
+  }
+
+  //! Blender writes a shape key's vertex-group weights as the channel's
+  //! FullWeights, one per shape index (percent); Blender plays shape index j
+  //! at DeformPercent/100 * FullWeights[j]/100 of its delta. The FBX SDK's
+  //! FullWeights are one per in-between shape instead. Assimp 5.2 ignores
+  //! both, so the shape is re-read from the file: each of Assimp's vertices
+  //! is matched to its control point by position (Assimp copies them as
+  //! floats), the match confirmed by Assimp's own delta there.
+  void per_vertex_weights(const aiMesh& src, const aiAnimMesh& am, const FbxBlendGeometry& g, const FbxChannel& ch,
+                          const std::string& what, MorphTarget& t) {
+    const std::string cwhat = what + ": blend-shape channel '" + ch.name + "'";
+    if (ch.shapes.size() != 1)
+      unsupported(cwhat + " has " + std::to_string(ch.shapes.size()) + " shapes and FullWeights other than 100 "
+                  "(in-between blend shapes); Assimp 5.2 ignores their full weights");
+    const FbxShape& shape = ch.shapes[0];
+    const std::size_t n = shape.indexes.size();
+    if (ch.full_weights.size() != n || n < 2 || shape.deltas.size() != 3 * n)
+      unsupported(cwhat + " has " + std::to_string(ch.full_weights.size()) + " FullWeights for a shape of " +
+                  std::to_string(n) + " vertices, not 100; Assimp 5.2 ignores FullWeights, so the shape would "
+                  "play back at the wrong strength");
+    const std::vector<double>& P = g.points;
+    const std::size_t np = P.size() / 3;
+    // control point -> (unweighted, weighted) delta
+    std::map<std::size_t, std::pair<Eigen::Vector3d, Eigen::Vector3d>> delta;
+    for (std::size_t j = 0; j < n; ++j) {
+      const double c = shape.indexes[j];
+      if (!(c >= 0 && c < double(np)) || c != std::floor(c))
+        fail(cwhat + ": shape index " + std::to_string(c) + " is not a control point (" + std::to_string(np) + ")");
+      const Eigen::Vector3d d(shape.deltas[3 * j], shape.deltas[3 * j + 1], shape.deltas[3 * j + 2]);
+      auto& [u, w] = delta.try_emplace(std::size_t(c), Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()).first->second;
+      u += d;
+      w += ch.full_weights[j] / 100.0 * d;
+    }
+    std::map<std::array<float, 3>, std::vector<std::size_t>> at;
+    for (std::size_t c = 0; c < np; ++c) at[{float(P[3 * c]), float(P[3 * c + 1]), float(P[3 * c + 2])}].push_back(c);
+    for (unsigned v = 0; v < src.mNumVertices; ++v) {
+      const aiVector3D& r = src.mVertices[v];
+      const Eigen::Vector3d assimp(am.mVertices[v].x - r.x, am.mVertices[v].y - r.y, am.mVertices[v].z - r.z);
+      auto it = at.find({r.x, r.y, r.z});
+      if (it == at.end())
+        unsupported(cwhat + ": vertex " + std::to_string(v) + " is at no control point of the file's geometry, so its "
+                    "FullWeights (which Assimp 5.2 ignores) cannot be applied");
+      std::optional<Eigen::Vector3d> chosen;
+      for (std::size_t c : it->second) {
+        auto d = delta.find(c);
+        const Eigen::Vector3d u = d == delta.end() ? Eigen::Vector3d::Zero() : d->second.first;
+        const Eigen::Vector3d w = d == delta.end() ? Eigen::Vector3d::Zero() : d->second.second;
+        if ((u - assimp).norm() > 1e-5 * (1.0 + u.norm())) continue;  // not the control point Assimp used
+        if (chosen && (*chosen - w).norm() > 1e-12 * (1.0 + w.norm()))
+          unsupported(cwhat + ": vertex " + std::to_string(v) + " lies on several control points with different "
+                      "FullWeights, so which one Assimp read is ambiguous");
+        chosen = w;
+      }
+      if (!chosen)
+        unsupported(cwhat + ": Assimp's shape at vertex " + std::to_string(v) + " is not the file's, so its "
+                    "FullWeights (which Assimp 5.2 ignores) cannot be applied");
+      t.position.row(v) = conv_.point(*chosen).transpose();
+    }
+    t.normal.resize(0, 3);  // re-derived by the writer from the shape
   }
 
   // Skinned vertices are stored in world space at bind (W v) with inverse bind
@@ -544,6 +617,18 @@ class AssimpConverter {
     std::sort(prim.attributes.begin(), prim.attributes.end());
     asset.nodes[std::size_t(holder)].skin = int(asset.skins.size());
     asset.skins.push_back(std::move(skin));
+  }
+
+  //! A channel whose FullWeights matter but that no Assimp blend shape was
+  //! matched to would play back wrong: refused.
+  void check_full_weights() const {
+    for (const FbxBlendGeometry& g : fbx.blend_geometries)
+      for (const FbxChannel& c : g.channels)
+        if (!weighted_.count(&c) &&
+            !std::all_of(c.full_weights.begin(), c.full_weights.end(), [](double w) { return w == 100.0; }))
+          unsupported("geometry '" + g.name + "' blend-shape channel '" + c.name +
+                      "' has FullWeights other than 100 and Assimp 5.2 gave no blend shape that could be matched to "
+                      "it, so it would play back at the wrong strength");
   }
 
   // -- animations
@@ -693,6 +778,7 @@ class AssimpConverter {
   std::map<std::string, std::vector<int>> by_name_;
   std::vector<MeshRef> mesh_refs_;
   std::map<std::pair<const aiNode*, unsigned>, int> mesh_of_;
+  std::set<const FbxChannel*> weighted_;  // channels with FullWeights that a mesh's blend shape took
 
  public:
   bool collada() const { return format_ == "dae"; }
@@ -730,6 +816,7 @@ Asset read_assimp(const std::string& path, const std::string& ext, Diagnostics& 
   conv.add_node(scene->mRootNode, -1, asset);
   asset.roots = {0};
   conv.meshes(asset);
+  if (ext == "fbx") conv.check_full_weights();
   conv.animations(asset);
   return asset;
 }

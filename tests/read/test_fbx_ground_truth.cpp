@@ -23,6 +23,8 @@
 namespace {
 
 std::string fbx(const std::string& name) { return std::string(DTX_TEST_DATA) + "/fbx/" + name; }
+// tests/data/fbx_derived: the same files as FBX ASCII, and one declared Z up (its README.md)
+std::string derived(const std::string& name) { return std::string(DTX_TEST_DATA) + "/fbx_derived/" + name; }
 
 struct Frame {
   double time;  // seconds into the clip
@@ -30,11 +32,12 @@ struct Frame {
 };
 
 struct Row {
-  std::string file;
+  std::string file;  // under tests/data/fbx, or a full path
   std::string clip;
   double unit_metres;  // declared (GlobalSettings UnitScaleFactor / 100)
   std::string up;      // declared UpAxis
   std::vector<Frame> frames;
+  std::string front = "+Z";  // declared FrontAxis
 };
 
 // Max distance from each point of A to its nearest point of B.
@@ -61,10 +64,22 @@ long distinct(const dtx::Points& V, double tol) {
 void check_row(const Row& row) {
   INFO(row.file << " clip '" << row.clip << "'");
   dtx::Diagnostics diag;
-  const dtx::Asset asset = dtx::read_asset(fbx(row.file), diag);
+  const dtx::Asset asset = dtx::read_asset(row.file.find('/') == std::string::npos ? fbx(row.file) : row.file, diag);
   CHECK(asset.format == "fbx");
   CHECK(asset.declared_unit_metres == Approx(row.unit_metres));
-  CHECK(asset.declared_up_axis == row.up);
+  REQUIRE(asset.declared_up_axis == row.up);
+  REQUIRE(asset.declared_front_axis == row.front);
+  // back to the file's axes: glTF's (right, up, front) are the file's
+  // (up x front, up, front), so file = P^T gltf with those as P's rows
+  auto axis = [](const std::string& a) {
+    Eigen::Vector3d v = Eigen::Vector3d::Zero();
+    v(a[1] - 'X') = a[0] == '-' ? -1.0 : 1.0;
+    return v;
+  };
+  Eigen::Matrix3d P;
+  P.row(1) = axis(row.up).transpose();
+  P.row(2) = axis(row.front).transpose();
+  P.row(0) = axis(row.up).cross(axis(row.front)).transpose();
   int clip = -1;
   for (std::size_t a = 0; a < asset.animations.size(); ++a)
     if (asset.animations[a].name == row.clip) clip = int(a);
@@ -80,9 +95,7 @@ void check_row(const Row& row) {
     for (std::size_t i = 0; i < clips[0].times.size(); ++i)
       if (std::abs(clips[0].times[i] - f.time) < 1e-6) k = int(i);
     REQUIRE(k >= 0);
-    // back to the file's units and axes: these files declare +Y up, so only the unit scale
-    REQUIRE(row.up == "+Y");
-    const dtx::Points posed = clips[0].frames[std::size_t(k)] / row.unit_metres;
+    const dtx::Points posed = clips[0].frames[std::size_t(k)] * P / row.unit_metres;  // rows: (P^T x)^T
     const dtx::TriMesh ref = dtx::read_mesh(fbx(f.obj), diag);
     const double tol = 1e-4 * dtx::bbox_diagonal(ref.V);
     const double to_ref = one_sided(ref.V, posed), to_dtx = one_sided(posed, ref.V);
@@ -134,11 +147,10 @@ TEST_CASE("fbx ground truth: Maya 'deform' take (segment scale compensation) is 
   CHECK(warned);
 }
 
-// Known gap (docs/reading.md): Assimp 5.2's shapes for this file are not the
-// ones Blender plays (no weights of its two shapes reproduce the reference
-// OBJs), and nothing in what Assimp returns tells the reader so. Marked
-// shouldfail so that it turns red, and gets looked at, once the frames match.
-TEST_CASE("fbx ground truth: Blender 4.4 blend-shape weight animation (known gap)", "[read][fbx][!shouldfail]") {
+// Blender writes each shape key's vertex-group weights as the channel's
+// FullWeights (one per shape index: "Key" 0/100/25/75 %, "Side" 50/100/50/100
+// %), which Assimp 5.2 ignores; dtx re-reads those shapes from the file.
+TEST_CASE("fbx ground truth: Blender 4.4 blend-shape weight animation (per-vertex FullWeights)", "[read][fbx]") {
   check_row({"blender440_shape_weight_anim_7400_binary.fbx", "Cube|Action", 1.0, "+Y",
              {{5 / 24.0, "blender440_shape_weight_anim_5.obj"},
               {15 / 24.0, "blender440_shape_weight_anim_15.obj"},
@@ -175,4 +187,31 @@ TEST_CASE("fbx ground truth: refused rows say which feature and why", "[read][fb
   for (const char* f : {"max7_blend_cube_5000_binary.fbx", "max7_skin_5000_binary.fbx"})
     dtx_test::require_throws_with<dtx::UnsupportedError>([&] { dtx::read_asset(fbx(f), diag); },
                                                           std::string(f) + ": FBX version 5000");
+}
+
+TEST_CASE("fbx ground truth: ASCII FBX reads as its binary original (skin, centimetres, blend shapes)", "[read][fbx]") {
+  check_row({derived("maya_game_sausage_7500_wiggle_ascii.fbx"), "wiggle", 0.01, "+Y",
+             {{10 / 24.0, "maya_game_sausage_wiggle_10.obj"}, {18 / 24.0, "maya_game_sausage_wiggle_18.obj"}}});
+  check_row({derived("blender440_shape_weight_anim_7400_ascii.fbx"), "Cube|Action", 1.0, "+Y",
+             {{5 / 24.0, "blender440_shape_weight_anim_5.obj"},
+              {15 / 24.0, "blender440_shape_weight_anim_15.obj"},
+              {25 / 24.0, "blender440_shape_weight_anim_25.obj"}}});
+}
+
+TEST_CASE("fbx ground truth: a Z-up FBX comes out +Y up, as the file declares", "[read][fbx]") {
+  // The Blender 2.79 sausage declaring Z up, front -Y (Blender's own axes):
+  // dtx's frames, turned back by that declaration, are still Blender's.
+  check_row({derived("blender_279_sausage_zup_binary.fbx"), "Skeleton|Spin", 1.0, "+Z",
+             {{15 / 24.0, "blender_279_sausage_spin_15.obj"}}, "-Y"});
+  // and the same vertices as the Y-up original, with the file's +Z as glTF's
+  // +Y and the file's -Y as glTF's +Z
+  dtx::Diagnostics diag;
+  const dtx::Asset yup = dtx::read_asset(fbx("blender_279_sausage_7400_binary.fbx"), diag);
+  const dtx::Asset zup = dtx::read_asset(derived("blender_279_sausage_zup_binary.fbx"), diag);
+  const dtx::SceneMesh a = dtx::scene_mesh(yup), b = dtx::scene_mesh(zup);
+  REQUIRE(a.mesh.V.rows() == b.mesh.V.rows());
+  const double tol = 1e-9 * dtx::bbox_diagonal(a.mesh.V);
+  CHECK((b.mesh.V.col(0) - a.mesh.V.col(0)).cwiseAbs().maxCoeff() <= tol);
+  CHECK((b.mesh.V.col(1) - a.mesh.V.col(2)).cwiseAbs().maxCoeff() <= tol);
+  CHECK((b.mesh.V.col(2) + a.mesh.V.col(1)).cwiseAbs().maxCoeff() <= tol);
 }
