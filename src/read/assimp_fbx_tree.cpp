@@ -289,7 +289,7 @@ std::vector<double> Tree::numbers(const Node& n) const {
     if (p.type == 'A') return decode(p, n.name);
   std::vector<double> v;
   for (const Property& p : n.props)
-    if (p.type == 'L' || p.type == 'D' || p.type == 'B') v.push_back(p.number());
+    if (p.type == 'L' || p.type == 'D') v.push_back(p.number());
   return v;
 }
 

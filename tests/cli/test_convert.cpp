@@ -48,8 +48,11 @@ double point_set_distance(const dtx::Points& A, const dtx::Points& B) {
 TEST_CASE("convert: every readable FBX of the table gives a validator-clean GLB", "[cli][fbx]") {
   const fs::path dir = dtx::test::fresh_dir("convert-fbx");
   for (const char* f : {"blender_279_sausage_7400_binary.fbx", "maya_game_sausage_7500_binary_wiggle.fbx",
-                        "maya_game_sausage_7500_binary_combined.fbx", "blender440_shape_weight_anim_7400_binary.fbx"}) {
-    const std::string out = (dir / (std::string(f) + ".glb")).string();
+                        "maya_game_sausage_7500_binary_combined.fbx", "blender440_shape_weight_anim_7400_binary.fbx",
+                        "../fbx_derived/blender440_shape_weight_anim_7400_ascii.fbx",
+                        "../fbx_derived/maya_game_sausage_7500_wiggle_ascii.fbx",
+                        "../fbx_derived/blender_279_sausage_zup_binary.fbx"}) {
+    const std::string out = (dir / (fs::path(f).filename().string() + ".glb")).string();
     const auto r = run(dtx_exe() + " -q convert " + quote(fbx(f)) + " -o " + quote(out));
     INFO(f << ": " << r.err);
     REQUIRE(r.code == 0);
@@ -111,19 +114,49 @@ TEST_CASE("convert --mode targets: blend-shape channels become named morph targe
   CHECK(written.meshes[0].target_names == std::vector<std::string>{"Key", "Side"});
   REQUIRE(written.animations.size() == 1);
   CHECK(written.animations[0].name == "Cube|Action");
-  // three.js's playback equals dtx's reading of the FBX at the table's times
-  // (the reference OBJs themselves are a known gap: docs/reading.md).
+  // three.js's playback equals Blender's own frames (the table's OBJs; the
+  // file declares metres, +Y up) and dtx's reading of the FBX at those times
   const std::vector<double> times = {5 / 24.0, 15 / 24.0, 25 / 24.0};
+  const std::vector<std::string> objs = {"blender440_shape_weight_anim_5.obj", "blender440_shape_weight_anim_15.obj",
+                                         "blender440_shape_weight_anim_25.obj"};
   const nlohmann::json played = dtx::test::morph_check(out, 0, times);
   const dtx::Asset a = dtx::read_asset(src, diag);
   const dtx::SceneMesh scene = dtx::scene_mesh(a);
   const std::vector<dtx::Clip> clips = dtx::sample_animations(a, scene, {0}, {}, diag);
   for (std::size_t t = 0; t < times.size(); ++t) {
+    INFO(objs[t]);
     std::size_t k = 0;
     while (k < clips[0].times.size() && std::abs(clips[0].times[k] - times[t]) > 1e-6) ++k;
     REQUIRE(k < clips[0].times.size());
     const dtx::Points P = frame_points(played["frames"][t]);
+    const dtx::TriMesh ref = dtx::read_mesh(fbx(objs[t]), diag);
+    CHECK(point_set_distance(P, ref.V) <= 1e-4 * dtx::bbox_diagonal(ref.V));
     CHECK(point_set_distance(P, clips[0].frames[k]) <= 1e-5 * dtx::bbox_diagonal(clips[0].frames[k]));
+  }
+}
+
+TEST_CASE("retarget --keep-target-rig onto an FBX target keeps its skin; three.js matches Maya's frames", "[cli][fbx]") {
+  const fs::path dir = dtx::test::fresh_dir("keep-rig-fbx");
+  const std::string src = fbx("maya_game_sausage_7500_binary_wiggle.fbx");
+  const std::string out = (dir / "rig.glb").string();
+  const auto r = run(dtx_exe() + " -q retarget " + quote(src) + " " + quote(src) + " --keep-target-rig -o " + quote(out));
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  dtx::test::require_valid(out);
+  dtx::Diagnostics diag;
+  const dtx::Asset written = dtx::read_asset(out, diag);
+  REQUIRE(written.skins.size() == 1);
+  CHECK(written.skins[0].joints.size() == 3);
+  // the joints stay at bind pose; the morph targets carry the motion
+  const nlohmann::json played = dtx::test::morph_check(out, 0, {10 / 24.0, 18 / 24.0});
+  REQUIRE(played["meshes"].size() == 1);
+  CHECK(played["meshes"][0]["skinned"] == true);
+  int i = 0;
+  for (const char* obj : {"maya_game_sausage_wiggle_10.obj", "maya_game_sausage_wiggle_18.obj"}) {
+    const dtx::Points P = frame_points(played["frames"][std::size_t(i++)]) / 0.01;  // declared centimetres
+    const dtx::TriMesh ref = dtx::read_mesh(fbx(obj), diag);
+    INFO(obj);
+    CHECK(point_set_distance(P, ref.V) <= 1e-4 * dtx::bbox_diagonal(ref.V));
   }
 }
 

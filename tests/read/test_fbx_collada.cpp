@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <set>
 
 #include "dtx/error.h"
 #include "dtx/read.h"
@@ -73,4 +74,56 @@ TEST_CASE("fbx: a file Assimp rejects is an input error with the path and Assimp
   dtx_test::require_throws_with<dtx::UnsupportedError>([&] { dtx::read_mesh(bad, diag); }, "use read_asset");
   fs::remove(bad);
   fs::remove(trunc);
+}
+
+namespace {
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+std::string replaced(std::string text, const std::string& from, const std::string& to) {
+  const auto at = text.find(from);
+  REQUIRE(at != std::string::npos);
+  return text.replace(at, from.size(), to);
+}
+
+const std::string kSideWeights = "FullWeights: *4 {\n\t\t\ta: 50,100,50,100\n\t\t}";
+
+}  // namespace
+
+TEST_CASE("fbx: FullWeights of 100 leave Assimp's shape; others Assimp would ignore are refused", "[read][fbx]") {
+  const std::string ascii = slurp(std::string(DTX_TEST_DATA) + "/fbx_derived/blender440_shape_weight_anim_7400_ascii.fbx");
+  dtx::Diagnostics diag;
+  {  // all 100: the file's delta as it is (2 along file +X on the shape's four control points)
+    const std::string f = write_temp("full.fbx", replaced(ascii, kSideWeights, "FullWeights: *4 {\n\t\t\ta: 100,100,100,100\n\t\t}"));
+    const dtx::Asset a = dtx::read_asset(f, diag);
+    REQUIRE(a.meshes.size() == 1);
+    const dtx::MorphTarget& side = a.meshes[0].primitives[0].targets[1];
+    CHECK(a.meshes[0].target_names[1] == "Side");
+    long moved = 0;
+    for (Eigen::Index v = 0; v < side.position.rows(); ++v)
+      if (side.position.row(v).norm() > 0) {
+        ++moved;
+        CHECK(side.position.row(v).isApprox(Eigen::RowVector3d(2, 0, 0), 1e-9));
+      }
+    CHECK(moved == 12);  // 4 control points, 3 polygon corners each
+    fs::remove(f);
+  }
+  {  // Blender's per-vertex weights: 50 % and 100 % of the delta
+    const dtx::Asset a = dtx::read_asset(std::string(DTX_TEST_DATA) + "/fbx_derived/blender440_shape_weight_anim_7400_ascii.fbx", diag);
+    const dtx::MorphTarget& side = a.meshes[0].primitives[0].targets[1];
+    std::set<double> lengths;
+    for (Eigen::Index v = 0; v < side.position.rows(); ++v)
+      if (side.position.row(v).norm() > 0) lengths.insert(std::round(side.position.row(v).norm() * 1e9) / 1e9);
+    CHECK(lengths == std::set<double>{1.0, 2.0});
+  }
+  {  // one full weight for a single shape (the FBX SDK's in-between form): refused
+    const std::string f = write_temp("sdk.fbx", replaced(ascii, kSideWeights, "FullWeights: *1 {\n\t\t\ta: 50\n\t\t}"));
+    dtx_test::require_throws_with<dtx::UnsupportedError>(
+        [&] { dtx::read_asset(f, diag); },
+        f + ": node 'Cube' mesh 'Cube.001': blend-shape channel 'Side' has 1 FullWeights for a shape of 4 vertices");
+    fs::remove(f);
+  }
 }
