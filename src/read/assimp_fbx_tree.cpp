@@ -176,7 +176,10 @@ void Tree::parse_ascii() {
       if (p >= n) return;
       const char c = data_[p];
       if (c == '{' || c == '}') break;
-      if (!first) {
+      if (first && c == ',') {  // an empty first value (`Content: , "..."`)
+        ++p;
+        skip();
+      } else if (!first) {
         if (c != ',') break;
         ++p;
         skip();
@@ -257,7 +260,10 @@ std::vector<double> Tree::decode(const Property& p, const std::string& record) c
                       clen = load<std::uint32_t>(data_, p.at + 8);
   const std::size_t size = element_size(p.element);
   const std::string what = file_ + ": FBX record '" + record + "': array of " + std::to_string(count) + " values";
-  if (count > std::numeric_limits<std::uint32_t>::max() / size) throw InputError(what + " is too large");
+  // zlib inflates at most ~1032:1, so a larger declared size is a lie (and no allocation for it)
+  if (count > std::numeric_limits<std::uint32_t>::max() / size ||
+      (encoding == 1 && std::uint64_t(count) * size > 1100 * std::uint64_t(clen) + 64))
+    throw InputError(what + " in " + std::to_string(clen) + " bytes is too large");
   std::string raw(std::size_t(count) * size, '\0');
   const char* src = data_.data() + p.at + 12;
   if (encoding == 0) {

@@ -118,3 +118,19 @@ TEST_CASE("fbx tree: malformed records are input errors naming the file and the 
   dtx_test::require_throws_with<dtx::InputError>([&] { dtx::fbx::Tree("A: *3 {\n a: 1,2\n}\n", "v.fbx"); },
                                                  "v.fbx: FBX (ASCII) line 3: array declares 3 values and has 2");
 }
+
+TEST_CASE("fbx tree: ASCII forms: bare words, an empty first value, comments, records without properties", "[read][fbx]") {
+  const dtx::fbx::Tree t("; comment\nVideo: 7, \"Video::tex\", \"Clip\" {\n\tContent: , \"aGVsbG8=\"\n"
+                         "\tShading: T\n\tP: \"x\", \"double\", \"\", \"A\",1.5e2,-3 ; trailing\n\tEmpty:  {\n\t}\n}\n",
+                         "a.fbx");
+  const dtx::fbx::Node* video = t.root().child("Video");
+  REQUIRE(video);
+  CHECK(dtx::fbx::object_name(video->props[1].s) == "tex");
+  REQUIRE(video->child("Content"));
+  REQUIRE(video->child("Content")->props.size() == 1);
+  CHECK(video->child("Content")->props[0].s == "aGVsbG8=");
+  CHECK(video->child("Shading")->props[0].s == "T");
+  CHECK(t.numbers(*video->child("P")) == std::vector<double>{150.0, -3.0});
+  REQUIRE(video->child("Empty"));
+  CHECK(video->child("Empty")->props.empty());
+}
