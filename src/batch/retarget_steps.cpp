@@ -1,0 +1,494 @@
+// The steps of retarget(), in the order of retarget_steps.h.
+
+#include "retarget_steps.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+#include "dtx/correspondence_cache.h"
+#include "dtx/error.h"
+#include "dtx/hash.h"
+#include "dtx/markers.h"
+#include "dtx/read.h"
+
+namespace dtx::detail {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string format_fraction(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.4g", x);
+  return buf;
+}
+
+std::string format_bytes(double b) {
+  char t[32];
+  if (b >= 1 << 30)
+    std::snprintf(t, sizeof t, "%.1f GiB", b / (1 << 30));
+  else if (b >= 1 << 20)
+    std::snprintf(t, sizeof t, "%.0f MiB", b / (1 << 20));
+  else
+    std::snprintf(t, sizeof t, "%.0f KiB", b / 1024);
+  return t;
+}
+
+// The target's nodes of the source's numbers, when they hold the source's
+// topology: a self-transfer of a multi-mesh file needs no --target-node.
+void narrow_target_to_source_nodes(const Side& src, Side& tgt) {
+  const std::vector<std::string> nodes = scene_nodes(src);
+  for (const std::string& n : nodes) {
+    const int i = std::stoi(n);
+    if (i >= static_cast<int>(tgt.asset.nodes.size()) || tgt.asset.nodes[i].mesh < 0) return;
+  }
+  MeshSelection sel;
+  sel.nodes = nodes;
+  SceneMesh narrowed = scene_mesh(tgt.asset, sel);
+  if (same_topology(src.scene, narrowed)) {
+    tgt.scene = std::move(narrowed);
+    tgt.welded = weld(tgt.scene.mesh);
+  }
+}
+
+void report_sides(const RetargetSettings& s, const Sides& sides, RunReport& report) {
+  report.inputs.push_back({"source", s.source, hash_file(s.source)});
+  report.inputs.push_back({"target", s.target, hash_file(s.target)});
+  report.counts["source_vertices"] = sides.source.welded.mesh.V.rows();
+  report.counts["source_triangles"] = sides.source.welded.mesh.F.rows();
+  report.counts["target_vertices"] = sides.target.welded.mesh.V.rows();
+  report.counts["target_triangles"] = sides.target.welded.mesh.F.rows();
+  const MeshReport ta = analyze(sides.target.welded.mesh);
+  report.counts["target_components"] = ta.components;
+  report.counts["target_degenerate_triangles"] = ta.degenerate_triangles;
+  report.counts["target_non_manifold_edges"] = ta.non_manifold_edges;
+}
+
+bool has_morph_animation(const Asset& a, const SceneMesh& scene) {
+  for (const Instance& in : scene.instances)
+    if (!a.meshes[in.mesh].primitives[in.primitive].targets.empty()) {
+      for (const Animation& an : a.animations)
+        for (const Channel& c : an.channels)
+          if (c.path == AnimPath::Weights && c.node == in.node) return true;
+    }
+  return false;
+}
+
+// Upper bound of the frames the selected clips give: key times (the union is
+// at most the sum of the channels' key counts) or duration x fps.
+double frame_count_bound(const RetargetSettings& s, const Side& src) {
+  if (!s.source_frames.empty()) return double(s.source_frames.size());
+  const Asset& a = src.asset;
+  double frames = 0;
+  for (int ai : select_animations(a, s.animations)) {
+    double keys = 0, t0 = 0, t1 = 0;
+    bool first = true;
+    for (const Channel& c : a.animations[std::size_t(ai)].channels) {
+      keys += double(c.input.size());
+      if (c.input.empty()) continue;
+      t0 = first ? c.input.front() : std::min(t0, c.input.front());
+      t1 = first ? c.input.back() : std::max(t1, c.input.back());
+      first = false;
+    }
+    frames += s.fps > 0 ? std::floor((t1 - t0) * s.fps) + 2 : keys;
+  }
+  return frames;
+}
+
+// --source-frames: posed meshes of a static reference, one frame each.
+Frames pose_sequence_frames(const RetargetSettings& s, const Side& src, Diagnostics& diag) {
+  Frames fr;
+  OutputClip clip;
+  clip.name = fs::path(s.source).stem().string();
+  const double dt = 1.0 / (s.fps > 0 ? s.fps : 30.0);
+  for (std::size_t i = 0; i < s.source_frames.size(); ++i) {
+    Diagnostics::check_interrupt();
+    const TriMesh m = read_mesh(s.source_frames[i], diag);
+    if (m.V.rows() != src.scene.mesh.V.rows())
+      throw InputError(s.source_frames[i] + ": has " + std::to_string(m.V.rows()) + " vertices, the reference " +
+                       s.source + " has " + std::to_string(src.scene.mesh.V.rows()) +
+                       " (posed meshes must keep the reference's vertices and their order)");
+    if (m.F.rows() != src.scene.mesh.F.rows() || m.F != src.scene.mesh.F)
+      diag.warn(s.source_frames[i] + ": triangles differ from the reference's; only the vertex positions are used");
+    clip.times.push_back(static_cast<double>(i) * dt);
+    clip.frames.push_back(m.V);
+    diag.progress("read frames", static_cast<long>(i + 1), static_cast<long>(s.source_frames.size()));
+  }
+  fr.clips.push_back(std::move(clip));
+  return fr;
+}
+
+// The one source mesh whose morph targets are transferred.
+int morph_mesh(const RetargetSettings& s, const Side& src) {
+  const Asset& a = src.asset;
+  int mesh = -1;
+  for (const Instance& in : src.scene.instances)
+    if (!a.meshes[in.mesh].primitives[in.primitive].targets.empty()) {
+      if (mesh >= 0 && mesh != in.mesh)
+        throw UnsupportedError(s.source + ": --mode targets transfers the morph targets of one mesh, and meshes " +
+                               std::to_string(mesh) + " and " + std::to_string(in.mesh) +
+                               " both have some: pick one with --source-node, or use --mode frames");
+      mesh = in.mesh;
+    }
+  if (mesh < 0) throw UsageError(s.source + ": --mode targets needs a source mesh with morph targets");
+  return mesh;
+}
+
+// Targets mode: each morph target at full weight, and the weights clips.
+Frames morph_target_frames(const RetargetSettings& s, const Side& src, const ClipSelection& clips,
+                           RunReport& report) {
+  const Asset& a = src.asset;
+  Frames fr;
+  fr.targets_mode = true;
+  const int mesh = morph_mesh(s, src);
+  const std::size_t n = a.meshes[mesh].primitives.front().targets.size();
+  for (std::size_t k = 0; k < n; ++k) {
+    std::vector<double> w(n, 0.0);
+    w[k] = 1.0;
+    fr.target_poses.push_back(pose_with_weights(a, src.scene, {{mesh, w}}));
+    const auto& names = a.meshes[mesh].target_names;
+    fr.target_names.push_back(k < names.size() && !names[k].empty() ? names[k] : "target_" + std::to_string(k));
+  }
+  for (int ai : clips.animations) {
+    Animation an;
+    an.name = a.animations[ai].name.empty() ? "animation_" + std::to_string(ai) : a.animations[ai].name;
+    for (const Channel& c : a.animations[ai].channels)
+      if (c.path == AnimPath::Weights && c.node >= 0 && a.nodes[c.node].mesh == mesh) an.channels.push_back(c);
+    if (!an.channels.empty()) fr.weight_animations.push_back(std::move(an));
+  }
+  fr.default_weights = a.meshes[mesh].weights;
+  report.counts["morph_targets"] = n;
+  return fr;
+}
+
+// Frames mode: the selected clips sampled at their keys (or --fps).
+Frames sampled_frames(const RetargetSettings& s, const Side& src, const ClipSelection& clips, Diagnostics& diag) {
+  if (clips.animations.empty())
+    throw InputError(s.source + ": has no animation to transfer (and no --source-frames given)");
+  Frames fr;
+  SampleOptions so;
+  so.fps = s.fps;
+  for (Clip& c : sample_animations(src.asset, src.scene, clips.animations, so, diag)) {
+    OutputClip oc;
+    oc.name = c.name;
+    oc.times = std::move(c.times);
+    oc.frames = std::move(c.frames);
+    fr.clips.push_back(std::move(oc));
+  }
+  return fr;
+}
+
+// The writer stores key times as float32: refuse times it could not store
+// now, before the correspondence and the transfer, not after them.
+void check_key_times(const RetargetSettings& s, const Frames& fr) {
+  auto check = [&](const std::vector<double>& t, const std::string& what) {
+    for (std::size_t i = 0; i < t.size(); ++i)
+      if (!std::isfinite(t[i]) || (i > 0 && !(static_cast<float>(t[i]) > static_cast<float>(t[i - 1]))))
+        throw InputError(s.source + ": " + what + ": key " + std::to_string(i) + " at " + std::to_string(t[i]) +
+                         " s does not follow key " + std::to_string(i ? i - 1 : 0) +
+                         " in single precision (glTF key times are float32)");
+  };
+  for (const OutputClip& c : fr.clips) check(c.times, "clip '" + c.name + "'");
+  for (const Animation& a : fr.weight_animations)
+    for (const Channel& c : a.channels) check(c.input, "animation '" + a.name + "'");
+}
+
+std::string settings_key(double threshold) { return "threshold=" + std::to_string(threshold); }
+
+// Pins: a markers-format file (the paper's vertex constraints).
+std::vector<VertexPin> load_pins(const std::string& path, const Side& source, const Side& target) {
+  std::vector<VertexPin> pins;
+  for (const Marker& m : resolve_pins(read_markers(path), source.welded, target.welded))
+    pins.push_back({m.source, m.target});
+  return pins;
+}
+
+}  // namespace
+
+Sides load_sides(const RetargetSettings& s, Diagnostics& diag, RunReport& report) {
+  ReadOptions ro;
+  ro.max_memory = s.max_memory > 0 ? s.max_memory : kDefaultMaxMemory;
+  Sides sides{load_side(s.source, s.source_nodes, /*animated_default=*/s.source_frames.empty(), diag, ro),
+              load_side(s.target, s.target_nodes, /*animated_default=*/false, diag, ro)};
+  // Same file or same topology: the target takes the source's node set (the
+  // animated meshes), so a self-transfer needs no options; the target's other
+  // meshes are written as they are.
+  if (s.target_nodes.empty() && s.markers.empty() && s.correspondence.empty() && s.source_frames.empty() &&
+      !is_static_mesh(s.target) && !same_topology(sides.source.scene, sides.target.scene))
+    narrow_target_to_source_nodes(sides.source, sides.target);
+  report_sides(s, sides, report);
+  return sides;
+}
+
+ClipSelection select_clips(const RetargetSettings& s, const Side& src) {
+  ClipSelection sel;
+  if (!s.source_frames.empty()) return sel;
+  sel.animations = select_animations(src.asset, s.animations);
+  bool skinned = false;
+  for (const Instance& in : src.scene.instances) skinned = skinned || in.skinned;
+  sel.targets_mode = s.mode == "targets" ||
+                     (s.mode == "auto" && has_morph_animation(src.asset, src.scene) && !skinned && s.max_error == 0);
+  return sel;
+}
+
+// Frames are held in memory until written (source and target positions,
+// doubles, plus the output's float deltas); in frames mode the weights
+// animation holds frames x frames keys. Until frames are streamed, their
+// count is capped by the memory they would need.
+void check_frame_budget(const RetargetSettings& s, const Side& src, const Side& tgt, double budget) {
+  const double frames = frame_count_bound(s, src);
+  const double vs = double(src.scene.mesh.V.rows()), vt = double(tgt.scene.mesh.V.rows());
+  const double need = frames * (vs + 2 * vt) * 3 * sizeof(double) + frames * vt * 3 * sizeof(float) +
+                      (s.mode == "targets" ? 0.0 : frames * frames * sizeof(float));
+  if (need > budget) {
+    const double per = (vs + 2 * vt) * 3 * sizeof(double) + vt * 3 * sizeof(float);  // need = f*per (+ 4 f^2)
+    const double fit = s.mode == "targets" ? std::floor(budget / per)
+                                           : std::floor((-per + std::sqrt(per * per + 16 * budget)) / 8);
+    throw ResourceError(s.source + ": " + std::to_string(long(frames)) + " frames (onto " + s.target + ", " +
+                        std::to_string(long(vt)) + " vertices) would need about " + format_bytes(need) +
+                        ", above the memory budget of " + format_bytes(budget) +
+                        "; select fewer clips (--animation), sample at a lower --fps, or raise --max-memory" +
+                        (fit > 0 && fit < frames ? " (about " + std::to_string(long(fit)) + " frames fit)" : ""));
+  }
+}
+
+Frames sample_frames(const RetargetSettings& s, const Side& src, const ClipSelection& clips, Diagnostics& diag,
+                     RunReport& report) {
+  Frames fr = !s.source_frames.empty() ? pose_sequence_frames(s, src, diag)
+              : clips.targets_mode     ? morph_target_frames(s, src, clips, report)
+                                       : sampled_frames(s, src, clips, diag);
+  check_key_times(s, fr);
+  for (const auto& f : s.source_frames) report.inputs.push_back({"source-frame", f, hash_file(f)});
+  return fr;
+}
+
+CorrespondenceStep find_correspondence(const RetargetSettings& s, const Sides& sides, SharedWork& shared,
+                                       Diagnostics& diag, RunReport& report) {
+  CorrespondenceStep c = !s.correspondence.empty() ? file_correspondence(s, sides, shared, report)
+                         : !s.markers.empty()      ? marker_correspondence(s, sides, shared, diag, report)
+                                                   : same_topology_correspondence(s, sides, shared);
+  report.counts["pairs"] = c.pairs->size();
+  return c;
+}
+
+CorrespondenceStep file_correspondence(const RetargetSettings& s, const Sides& sides, SharedWork& shared,
+                                       RunReport& report) {
+  CorrespondenceStep c;
+  c.source_hash = hash_mesh(sides.source.welded.mesh);
+  c.target_hash = hash_mesh(sides.target.welded.mesh);
+  report.inputs.push_back({"correspondence", s.correspondence, hash_file(s.correspondence)});
+  c.key = "file:" + hash_file(s.correspondence) + c.source_hash + c.target_hash;
+  c.pairs = shared.get<Correspondence>(c.key, [&]() -> std::shared_ptr<const Correspondence> {
+    CorrespondenceKey recorded;
+    CorrespondResult r = read_correspondence_unchecked(s.correspondence, &recorded);
+    if (recorded.source_mesh != c.source_hash)
+      throw CorrespondenceError(s.correspondence + ": made for another source mesh than " + s.source +
+                                " (source mesh hash differs); recompute it with dtx correspond");
+    if (recorded.target_mesh != c.target_hash)
+      throw CorrespondenceError(s.correspondence + ": made for another target mesh than " + s.target +
+                                " (target mesh hash differs); recompute it with dtx correspond");
+    return std::make_shared<const Correspondence>(std::move(r.pairs));
+  });
+  return c;
+}
+
+CorrespondenceStep marker_correspondence(const RetargetSettings& s, const Sides& sides, SharedWork& shared,
+                                         Diagnostics& diag, RunReport& report) {
+  const Side &src = sides.source, &tgt = sides.target;
+  CorrespondenceStep c;
+  c.source_hash = hash_mesh(src.welded.mesh);
+  c.target_hash = hash_mesh(tgt.welded.mesh);
+  report.inputs.push_back({"markers", s.markers, hash_file(s.markers)});
+  const std::vector<Marker> markers = resolve_markers(read_markers(s.markers), src.welded, tgt.welded);
+  CorrespondOptions co;
+  if (s.threshold > 0) co.threshold = s.threshold;
+  c.key = "markers:" + c.source_hash + c.target_hash + hash_markers(markers) + settings_key(co.threshold);
+  c.measured_rotation = marker_similarity(src.welded.mesh, tgt.welded.mesh, markers).rotation;
+  bool computed_here = false;  // false: another job of this process made it (shared), or the cache had it
+  const auto fit = shared.get<CorrespondResult>(c.key, [&]() -> std::shared_ptr<const CorrespondResult> {
+    computed_here = true;
+    return std::make_shared<const CorrespondResult>(
+        s.cache_dir.empty() ? correspond(src.welded.mesh, tgt.welded.mesh, markers, co, &diag)
+                            : load_or_compute(s.cache_dir, src.welded.mesh, tgt.welded.mesh, markers, co, &diag));
+  });
+  const CorrespondReport& fr = fit->report;
+  report.counts["fit_mean_distance"] = fr.mean_distance;
+  report.counts["fit_max_distance"] = fr.max_distance;
+  report.counts["flipped_triangles"] = fr.flipped_triangles;
+  report.counts["correspondence_from_cache"] = fr.from_cache || !computed_here ? 1 : 0;
+  check_fit(s, fr, diag);  // before any work or output
+  if (!s.fitted.empty()) {
+    std::error_code ec;
+    if (fs::path(s.fitted).has_parent_path()) fs::create_directories(fs::path(s.fitted).parent_path(), ec);
+    write_obj(s.fitted, fit->fitted, src.welded.mesh.F);
+    report.outputs.push_back(s.fitted);
+  }
+  c.pairs = std::shared_ptr<const Correspondence>(fit, &fit->pairs);
+  return c;
+}
+
+CorrespondenceStep same_topology_correspondence(const RetargetSettings& s, const Sides& sides, SharedWork& shared) {
+  const Side &src = sides.source, &tgt = sides.target;
+  CorrespondenceStep c;
+  c.source_hash = hash_mesh(src.welded.mesh);
+  c.target_hash = hash_mesh(tgt.welded.mesh);
+  try {
+    c.key = "identity:" + c.source_hash + c.target_hash;
+    c.pairs = shared.get<Correspondence>(c.key, [&]() -> std::shared_ptr<const Correspondence> {
+      return std::make_shared<const Correspondence>(identity_correspondence(src.welded.mesh, tgt.welded.mesh));
+    });
+  } catch (const CorrespondenceError& e) {
+    throw CorrespondenceError(s.source + ": " + describe_selection(src) + "; " + s.target + ": " +
+                              describe_selection(tgt) +
+                              ": source and target differ in topology: give --markers or --correspondence (" +
+                              e.what() + ")");
+  }
+  return c;
+}
+
+std::shared_ptr<const DeformationTransfer> factor_transfer(const RetargetSettings& s, const Sides& sides,
+                                                           const CorrespondenceStep& corr, SharedWork& shared,
+                                                           Diagnostics& diag, RunReport& report) {
+  const Side &src = sides.source, &tgt = sides.target;
+  TransferOptions to;
+  to.orientation = parse_orientation(s.orientation);
+  to.measured_rotation = corr.measured_rotation;
+  if (!s.pins.empty()) {
+    to.pins = load_pins(s.pins, src, tgt);
+    report.inputs.push_back({"pins", s.pins, hash_file(s.pins)});
+  }
+  std::string pin_key;
+  for (const VertexPin& p : to.pins) pin_key += std::to_string(p.source) + ">" + std::to_string(p.target) + ";";
+  const auto engine = shared.get<DeformationTransfer>(
+      "transfer:" + corr.key + ":" + hash_bytes(pin_key) + corr.source_hash + corr.target_hash + ":" + s.orientation,
+      [&]() -> std::shared_ptr<const DeformationTransfer> {
+        return std::make_shared<const DeformationTransfer>(src.welded.mesh, tgt.welded.mesh, *corr.pairs, to, &diag);
+      });
+  const TransferStats& st = engine->stats();
+  report.counts["degenerate_source_triangles"] = st.degenerate_source_triangles;
+  report.counts["degenerate_target_triangles"] = st.degenerate_target_triangles;
+  report.counts["unmatched_target_triangles"] = st.unmatched_target_triangles;
+  report.counts["factor_seconds"] = st.factor_seconds;
+  report.choices["orientation"] = orientation_name(st.orientation.used);
+  report.counts["orientation_measured_degrees"] = st.orientation.measured_degrees;
+  report.counts["orientation_degrees"] = st.orientation.used_degrees;
+  return engine;
+}
+
+Folds transfer_frames(const DeformationTransfer& engine, const Sides& sides, Frames& fr, Diagnostics& diag,
+                      RunReport& report) {
+  const Side &src = sides.source, &tgt = sides.target;
+  // Inverted triangles per frame, source and target, so a report shows
+  // whether the transfer flips more than the source motion itself does.
+  Folds folds;
+  auto transfer_all = [&](std::vector<Points>& poses) {
+    std::vector<Points> welded(poses.size());
+    for (std::size_t i = 0; i < poses.size(); ++i) welded[i] = weld_positions(src.welded, poses[i]);
+    std::vector<Points> out = engine.solve(welded, &diag);
+    for (std::size_t i = 0; i < poses.size(); ++i) {
+      folds.source = std::max(folds.source, flipped_triangles(src.welded.mesh, welded[i]));
+      folds.target = std::max(folds.target, flipped_triangles(tgt.welded.mesh, out[i]));
+      poses[i] = unweld(tgt.welded, out[i]);
+    }
+  };
+  long frames = 0;
+  if (fr.targets_mode) {
+    transfer_all(fr.target_poses);
+    frames = static_cast<long>(fr.target_poses.size());
+  } else {
+    for (OutputClip& c : fr.clips) {
+      transfer_all(c.frames);
+      frames += static_cast<long>(c.frames.size());
+    }
+  }
+  report.counts["frames"] = frames;
+  report.counts["source_flipped_triangles_max"] = folds.source;
+  report.counts["target_flipped_triangles_max"] = folds.target;
+  report.counts["clips"] = fr.targets_mode ? fr.weight_animations.size() : fr.clips.size();
+  return folds;
+}
+
+void check_fit(const RetargetSettings& s, const CorrespondReport& fit, Diagnostics& diag) {
+  if (s.max_fit_distance >= 0 && fit.mean_distance > s.max_fit_distance)
+    throw QualityError(s.markers + ": the fit of the source onto the target is poor: mean distance " +
+                       format_fraction(fit.mean_distance) + " of the target's bbox diagonal, above " +
+                       "--max-fit-distance " + format_fraction(s.max_fit_distance) +
+                       " (good markers give about 0.0016); check that the markers pair the same body points, "
+                       "in the same axes");
+  if (fit.mean_distance > kWarnFitDistance)
+    diag.warn(s.markers + ": the fit of the source onto the target is poor (mean distance " +
+              format_fraction(fit.mean_distance) + " of the target's bbox diagonal; good markers give "
+              "about 0.0016): check that the markers pair the same body points, in the same axes");
+}
+
+void check_folds(const RetargetSettings& s, const Side& tgt, const Folds& folds, Diagnostics& diag) {
+  const int allowance =
+      folds.source + std::max(kWarnFoldsMin, static_cast<int>(kWarnFoldsFraction * double(tgt.welded.mesh.F.rows())));
+  const std::string text = std::to_string(folds.target) +
+                           " target triangles fold (crease past 90 degrees) in the worst frame, the source's own "
+                           "motion folds " + std::to_string(folds.source);
+  if (s.max_folds >= 0 && folds.target > s.max_folds)
+    throw QualityError(s.target + ": " + text + ", above --max-folds " + std::to_string(s.max_folds) +
+                       "; check the markers (pairs of the same body points, in the same axes)");
+  if (folds.target > allowance)
+    diag.warn(s.target + ": " + text + "; the markers may be wrong (pairs of the same body points, in the same axes)");
+}
+
+void write_frames_obj(const RetargetSettings& s, const Side& tgt, const Frames& fr, RunReport& report) {
+  if (s.frames_obj.empty()) return;
+  std::error_code ec;
+  fs::create_directories(s.frames_obj, ec);
+  if (ec) throw WriteError(s.frames_obj + ": cannot create folder: " + ec.message());
+  std::vector<const Points*> list;
+  if (fr.targets_mode)
+    for (const Points& p : fr.target_poses) list.push_back(&p);
+  else
+    for (const OutputClip& c : fr.clips)
+      for (const Points& p : c.frames) list.push_back(&p);
+  const std::size_t width = std::max<std::size_t>(4, std::to_string(list.size()).size());
+  for (std::size_t i = 0; i < list.size(); ++i) {
+    const std::string n = std::to_string(i);
+    const std::string name = "frame_" + std::string(width - std::min(width, n.size()), '0') + n + ".obj";
+    write_obj((fs::path(s.frames_obj) / name).string(), *list[i], tgt.scene.mesh.F);
+  }
+  report.outputs.push_back(s.frames_obj);
+}
+
+void write_output(const RetargetSettings& s, const Side& tgt, Frames&& fr, Diagnostics& diag, RunReport& report) {
+  {
+    // Pipelines write into fresh folder trees: make the output's folder.
+    std::error_code ec;
+    const fs::path parent = fs::path(s.output).parent_path();
+    if (!parent.empty()) fs::create_directories(parent, ec);
+    if (ec) throw WriteError(s.output + ": cannot create its folder: " + ec.message());
+  }
+  WriteOptions wo;
+  wo.mode = fr.targets_mode ? WriteOptions::Mode::Targets : WriteOptions::Mode::Frames;
+  wo.interpolation = s.interpolation == "step" ? Interpolation::Step : Interpolation::Linear;
+  wo.quantize = s.quantize;
+  wo.max_error = s.max_error;
+  wo.keep_target_rig = s.keep_target_rig;
+  OutputContent content;
+  if (fr.targets_mode) {
+    for (std::size_t k = 0; k < fr.target_poses.size(); ++k)
+      content.targets.push_back(OutputTarget{fr.target_names[k], std::move(fr.target_poses[k])});
+    content.animations = std::move(fr.weight_animations);
+    content.default_weights = std::move(fr.default_weights);
+  } else {
+    content.clips = std::move(fr.clips);
+  }
+  const WriteStats ws = write_gltf(s.output, tgt.asset, tgt.scene, content, wo, diag);
+  report.outputs.push_back(s.output);
+  report.counts["output_bytes"] = ws.bytes;
+  report.counts["morph_targets_written"] = ws.morph_targets;
+  report.counts["sparse_accessors"] = ws.sparse_accessors;
+  if (s.max_error > 0) {
+    report.counts["basis_size"] = ws.basis_size;
+    report.counts["basis_error"] = ws.basis_error;
+    report.counts["bytes_saved"] = ws.bytes_saved;
+  }
+}
+
+}  // namespace dtx::detail
