@@ -28,5 +28,6 @@
 #include "dtx/transfer.h"
 #include "dtx/write.h"
 #include "dtx/preview.h"
+#include "dtx/side.h"
 #include "dtx/pipeline.h"
 #include "dtx/batch.h"

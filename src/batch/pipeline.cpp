@@ -19,7 +19,7 @@
 namespace dtx {
 
 namespace fs = std::filesystem;
-using detail::Side;
+
 using detail::Stopwatch;
 
 std::shared_ptr<SharedWork> make_shared_work() { return std::make_shared<SharedWork>(); }
@@ -153,8 +153,8 @@ RunReport correspond(const CorrespondSettings& s, Diagnostics& diag) {
   check_paths(s);
   RunReport report;
   Stopwatch sw;
-  Side src = detail::load_side(s.source, s.source_nodes, false, diag);
-  Side tgt = detail::load_side(s.target, s.target_nodes, false, diag);
+  Side src = load_side(s.source, s.source_nodes, false, diag);
+  Side tgt = load_side(s.target, s.target_nodes, false, diag);
   report.inputs.push_back({"source", s.source, hash_file(s.source)});
   report.inputs.push_back({"target", s.target, hash_file(s.target)});
   report.inputs.push_back({"markers", s.markers, hash_file(s.markers)});

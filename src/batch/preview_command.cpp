@@ -26,10 +26,10 @@ Animated load_animated(const std::string& path, const std::string& animation, bo
   Animated out;
   const Asset asset = read_asset(path, diag);
   MeshSelection sel;
-  if (animated_nodes) sel.nodes = detail::animated_mesh_nodes(asset);
+  if (animated_nodes) sel.nodes = animated_mesh_nodes(asset);
   out.scene = scene_mesh(asset, sel);
   if (!asset.animations.empty()) {
-    std::vector<int> which = detail::select_animations(asset, animation.empty() ? std::vector<std::string>{}
+    std::vector<int> which = select_animations(asset, animation.empty() ? std::vector<std::string>{}
                                                                                 : std::vector<std::string>{animation});
     which.resize(1);
     out.clip = sample_animations(asset, out.scene, which, SampleOptions{}, diag).front();

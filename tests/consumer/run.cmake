@@ -1,6 +1,6 @@
 # ctest "install: find_package(dtx) consumer": installs dtx from a build
 # folder into a fresh prefix, builds tests/consumer against it with
-# find_package(dtx) and runs it on samples/target.gltf.
+# find_package(dtx) and runs it on samples/target.gltf and samples/source.gltf.
 #   cmake -DDTX_BUILD=<build> -DDTX_SOURCE=<source> -DWORK=<scratch folder> -DVERSION=<x.y.z>
 #         [-DCONFIG=<type>] [-DCXX=<compiler>] [-DLAUNCHER=ccache] [-DSANITIZE=ON] -P run.cmake
 foreach(v DTX_BUILD DTX_SOURCE WORK VERSION)
@@ -59,12 +59,13 @@ if(NOT dtx_dir MATCHES "=${prefix}/")
 endif()
 run("building tests/consumer" ${CMAKE_COMMAND} --build ${WORK}/build ${config_args})
 
-# 3. Run it on a sample: a closed tube with caps (genus 0) with a UV seam.
+# 3. Run it on the samples: a closed tube with caps (genus 0) with a UV seam,
+#    and the animated source prepared as a retarget source.
 set(exe ${WORK}/build/dtx_consumer)
 if(NOT EXISTS ${exe} AND CONFIG)
   set(exe ${WORK}/build/${CONFIG}/dtx_consumer)
 endif()
-run("dtx_consumer" ${exe} ${DTX_SOURCE}/samples/target.gltf)
+run("dtx_consumer" ${exe} ${DTX_SOURCE}/samples/target.gltf ${DTX_SOURCE}/samples/source.gltf wave)
 message(STATUS "${out}")
 if(NOT out MATCHES "^dtx ([^:]+): [^ ]+: vertices ([0-9]+) welded ([0-9]+) triangles ([0-9]+) edges ([0-9]+) components ([0-9]+) boundary_edges ([0-9]+)")
   message(FATAL_ERROR "unexpected consumer output: ${out}")
@@ -89,6 +90,16 @@ if(NOT euler EQUAL 2)
 endif()
 if(NOT B EQUAL 0 OR NOT C EQUAL 1)
   list(APPEND problems "${B} boundary edges and ${C} components, not a single closed surface")
+endif()
+# The prepared side (dtx/side.h): samples/source.gltf is one skinned tube
+# whose clip 'wave' (clip 0, 25 keys) bends it.
+if(NOT out MATCHES "\nside [^:]+: animated nodes ([0-9]+) vertices ([0-9]+) welded ([0-9]+) clip ([0-9]+) frames ([0-9]+) moved (yes|no)")
+  message(FATAL_ERROR "unexpected consumer output for the prepared side: ${out}")
+endif()
+if(NOT CMAKE_MATCH_1 EQUAL 1 OR NOT CMAKE_MATCH_4 EQUAL 0 OR NOT CMAKE_MATCH_5 EQUAL 25 OR NOT CMAKE_MATCH_6 STREQUAL "yes"
+   OR CMAKE_MATCH_3 GREATER CMAKE_MATCH_2)
+  list(APPEND problems "prepared side: ${CMAKE_MATCH_1} animated nodes (1), clip ${CMAKE_MATCH_4} (0), "
+                       "${CMAKE_MATCH_5} frames (25), moved ${CMAKE_MATCH_6} (yes), welded ${CMAKE_MATCH_3} <= ${CMAKE_MATCH_2}")
 endif()
 if(problems)
   message(FATAL_ERROR "consumer figures wrong:\n  ${problems}")
