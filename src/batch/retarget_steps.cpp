@@ -281,15 +281,13 @@ CorrespondenceStep file_correspondence(const RetargetSettings& s, const Sides& s
   report.inputs.push_back({"correspondence", s.correspondence, hash_file(s.correspondence)});
   c.key = "file:" + hash_file(s.correspondence) + c.source_hash + c.target_hash;
   c.pairs = shared.get<Correspondence>(c.key, [&]() -> std::shared_ptr<const Correspondence> {
-    CorrespondenceKey recorded;
-    CorrespondResult r = read_correspondence_unchecked(s.correspondence, &recorded);
-    if (recorded.source_mesh != c.source_hash)
-      throw CorrespondenceError(s.correspondence + ": made for another source mesh than " + s.source +
-                                " (source mesh hash differs); recompute it with dtx correspond");
-    if (recorded.target_mesh != c.target_hash)
-      throw CorrespondenceError(s.correspondence + ": made for another target mesh than " + s.target +
-                                " (target mesh hash differs); recompute it with dtx correspond");
-    return std::make_shared<const Correspondence>(std::move(r.pairs));
+    try {
+      CorrespondResult r = load_correspondence(s.correspondence, sides.source.welded.mesh, sides.target.welded.mesh);
+      return std::make_shared<const Correspondence>(std::move(r.pairs));
+    } catch (const CorrespondenceError& e) {
+      throw CorrespondenceError(std::string(e.what()) + "; recompute it for " + s.source + " and " + s.target +
+                                " with dtx correspond");
+    }
   });
   return c;
 }

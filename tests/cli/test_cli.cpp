@@ -3,12 +3,15 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <sstream>
 
 #include <Eigen/Core>
 
 #include "common/run_command.h"
 #include "dtx/atomic_file.h"
+#include "dtx/hash.h"
 
 namespace fs = std::filesystem;
 using Catch::Matchers::Contains;
@@ -215,6 +218,60 @@ TEST_CASE("correspond once, retarget with --correspondence; a file for another t
   CHECK(stale.code == 5);
   CHECK_THAT(stale.err, Contains("target mesh"));
   CHECK(!fs::exists(dir / "s.glb"));
+}
+
+// --correspondence goes through load_correspondence: a file made for other
+// meshes is exit 5 (docs/user-guide.md), and a file whose recorded sizes do
+// not match the meshes its hashes name (a forged or damaged header, here with
+// a pair past the real source's triangles) is exit 3, before any transfer.
+TEST_CASE("--correspondence: a file for other meshes is exit 5, one with sizes that do not match is exit 3") {
+  const fs::path dir = dtx::test::fresh_dir("cli-corrsizes");
+  const std::string src = kSamples + "source.gltf", tgt = kSamples + "target.gltf";
+  const std::string corr = (dir / "c.dtxcorr").string();
+  REQUIRE(run(dtx_exe() + " -q correspond " + quote(src) + " " + quote(tgt) + " --markers " +
+              quote(kSamples + "markers.json") + " -o " + quote(corr))
+              .code == 0);
+  // Rewrites the file's header (and payload), both checksums recomputed so
+  // that only the checks of load_correspondence can tell.
+  const std::string bytes = dtx::read_file(corr);
+  const std::size_t eol1 = bytes.find('\n'), eol2 = bytes.find('\n', eol1 + 1);
+  const json header = json::parse(bytes.substr(eol1 + 1, eol2 - eol1 - 1));
+  const std::string payload = bytes.substr(eol2 + 1);
+  auto forge = [&](const std::string& name, json h, std::string p) {
+    h["payload"]["xxh3_128"] = dtx::hash_bytes(p);
+    const std::string text = h.dump();
+    const std::string path = (dir / name).string();
+    dtx::write_file_atomic(path, "dtx-correspondence " + dtx::hash_bytes(text) + "\n" + text + "\n" + p);
+    return path;
+  };
+  auto retarget = [&](const std::string& file, const std::string& out) {
+    return run(dtx_exe() + " -q retarget " + quote(src) + " " + quote(tgt) + " --correspondence " + quote(file) +
+               " -o " + quote((dir / out).string()));
+  };
+
+  // Made for another source mesh.
+  json other = header;
+  other["source_mesh"]["hash"] = std::string(32, '0');
+  const auto stale = retarget(forge("other.dtxcorr", other, payload), "o.glb");
+  CHECK(stale.code == 5);
+  CHECK_THAT(stale.err, Contains("other.dtxcorr") && Contains("source mesh") && Contains("dtx correspond"));
+  CHECK(!fs::exists(dir / "o.glb"));
+
+  // 10 more source triangles recorded, the first pair past the real ones.
+  json sizes = header;
+  const int real = header["source_mesh"]["triangles"].get<int>();
+  sizes["source_mesh"]["triangles"] = real + 10;
+  std::string moved = payload;
+  const int32_t past = real + 5;
+  std::memcpy(moved.data(), &past, 4);
+  const auto bad = retarget(forge("sizes.dtxcorr", sizes, moved), "s.glb");
+  INFO(bad.err);
+  CHECK(bad.code == 3);
+  CHECK_THAT(bad.err, Contains("sizes.dtxcorr") && Contains("mesh sizes do not match"));
+  CHECK(!fs::exists(dir / "s.glb"));
+
+  // The file itself still works.
+  CHECK(retarget(corr, "ok.glb").code == 0);
 }
 
 TEST_CASE("animation selection picks clips by name or index; an unknown one lists the clips") {
