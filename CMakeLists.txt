@@ -143,7 +143,7 @@ dtx_stage(correspond HEADERS correspondence_cache.h markers.h DEPS prepare json 
 dtx_stage(transfer DEPS core LIBS CHOLMOD::CHOLMOD Threads::Threads)
 dtx_stage(write DEPS gltf read sample core PRIVATE_INCLUDES ${TINYGLTF_INCLUDE_DIR} PRIVATE_LIBS ${_json})
 dtx_stage(preview DEPS core PRIVATE_LIBS PNG::PNG)
-dtx_stage(batch HEADERS pipeline.h side.h DEPS read prepare sample correspond transfer write preview json core
+dtx_stage(batch HEADERS pipeline.h side.h options.h DEPS read prepare sample correspond transfer write preview json core
           PRIVATE_LIBS ${_json})
 
 # dtx::dtx: every stage and the umbrella header dtx/dtx.h.

@@ -30,4 +30,5 @@
 #include "dtx/preview.h"
 #include "dtx/side.h"
 #include "dtx/pipeline.h"
+#include "dtx/options.h"
 #include "dtx/batch.h"

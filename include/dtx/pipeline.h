@@ -11,12 +11,23 @@
 #include <variant>
 #include <vector>
 
+#include "dtx/asset.h"
 #include "dtx/diagnostics.h"
+#include "dtx/transfer.h"
 
 namespace dtx {
 
+//! What the output's morph targets hold (`--mode`).
+enum class OutputMode {
+  Auto,     //!< targets for a morph-animated, unskinned source without --max-error; else frames
+  Frames,   //!< one morph target per frame (WriteOptions::Mode::Frames)
+  Targets,  //!< one per source morph target, the weights animations copied (WriteOptions::Mode::Targets)
+};
+
 //! Options of one retarget job, named as the `dtx retarget` flags are (the
-//! batch manifest uses the same names without the leading dashes).
+//! batch manifest uses the same names without the leading dashes). Each
+//! option is a row of the table in dtx/options.h, which makes the flags,
+//! the manifest keys, their checks and the batch job hash.
 struct RetargetSettings {
   std::string source;                      //!< glTF/GLB or OBJ/PLY/OFF/STL
   std::string target;                      //!< glTF/GLB or OBJ/PLY/OFF/STL
@@ -32,13 +43,13 @@ struct RetargetSettings {
   std::vector<std::string> source_nodes;   //!< empty = every mesh node of the source scene
   std::vector<std::string> target_nodes;   //!< empty = every mesh node of the target scene
   double fps = 0;                          //!< 0 = keyframe times
-  std::string mode = "auto";               //!< auto | frames | targets
-  std::string interpolation = "linear";    //!< linear | step (frames mode)
+  OutputMode mode = OutputMode::Auto;
+  Interpolation interpolation = Interpolation::Linear;  //!< Linear or Step (frames mode)
   bool quantize = false;
   double max_error = 0;                    //!< relative to bbox diagonal; 0 = one target per frame
   bool keep_target_rig = false;
   double threshold = 0;                    //!< compatible-triangle threshold, mean target edge lengths; 0 = default (1)
-  std::string orientation = "auto";        //!< auto | identity | fitted: gradient rotation (docs/transfer.md)
+  Orientation orientation = Orientation::Auto;  //!< Auto, Identity or Fitted: gradient rotation (docs/transfer.md)
   //! Quality gate: fail (QualityError, no output) when the fit's mean distance
   //! (fraction of the target's bbox diagonal) exceeds this; < 0 = no limit.
   double max_fit_distance = -1;

@@ -8,6 +8,8 @@
 #include <new>
 #include <set>
 #include <thread>
+#include <type_traits>
+#include <variant>
 
 #include <nlohmann/json.hpp>
 
@@ -16,6 +18,7 @@
 #include "dtx/batch.h"
 #include "dtx/error.h"
 #include "dtx/hash.h"
+#include "dtx/options.h"
 #include "dtx/version.h"
 
 namespace dtx {
@@ -53,29 +56,32 @@ std::string hash_or_missing(const std::string& path) {
   }
 }
 
-// Content hash of everything a job's output depends on.
+// Content hash of everything a job's output depends on: the options whose
+// row in dtx/options.h says they enter it.
 std::string job_hash(const RetargetSettings& s) {
-  json j = {{"version", version()},
-            {"source", hash_or_missing(s.source)},
-            {"target", hash_or_missing(s.target)},
-            {"markers", hash_or_missing(s.markers)},
-            {"correspondence", hash_or_missing(s.correspondence)},
-            {"pin", hash_or_missing(s.pins)},
-            {"animation", s.animations},
-            {"source-node", s.source_nodes},
-            {"target-node", s.target_nodes},
-            {"fps", s.fps},
-            {"mode", s.mode},
-            {"interpolation", s.interpolation},
-            {"quantize", s.quantize},
-            {"max-error", s.max_error},
-            {"keep-target-rig", s.keep_target_rig},
-            {"threshold", s.threshold},
-            {"orientation", s.orientation},
-            {"output", fs::path(s.output).filename().string()}};
-  json frames = json::array();
-  for (const auto& f : s.source_frames) frames.push_back(hash_or_missing(f));
-  j["source-frames"] = frames;
+  json j = {{"version", version()}};
+  for (const OptionSpec& o : retarget_options()) {
+    if (o.hash == HashRole::None) continue;
+    std::visit(
+        [&](auto member) {
+          using V = std::decay_t<decltype(s.*member)>;
+          const V& v = s.*member;
+          if constexpr (std::is_same_v<V, std::string>) {
+            j[o.key] = o.hash == HashRole::Content    ? hash_or_missing(v)
+                       : o.hash == HashRole::FileName ? fs::path(v).filename().string()
+                                                      : v;
+          } else if constexpr (std::is_same_v<V, std::vector<std::string>>) {
+            json a = json::array();
+            for (const std::string& e : v) a.push_back(o.hash == HashRole::Content ? hash_or_missing(e) : e);
+            j[o.key] = a;
+          } else if constexpr (std::is_enum_v<V>) {
+            j[o.key] = choice_name(s, o);
+          } else {
+            j[o.key] = v;
+          }
+        },
+        o.field);
+  }
   return hash_bytes(j.dump());
 }
 

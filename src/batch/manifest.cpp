@@ -6,6 +6,8 @@
 #include <filesystem>
 #include <map>
 #include <set>
+#include <type_traits>
+#include <variant>
 
 #include <nlohmann/json.hpp>
 
@@ -13,6 +15,7 @@
 #include "dtx/atomic_file.h"
 #include "dtx/batch.h"
 #include "dtx/error.h"
+#include "dtx/options.h"
 #include "dtx/path_safety.h"
 
 namespace dtx {
@@ -58,62 +61,68 @@ std::vector<std::string> expand(const std::string& path, const std::string& wher
   return out;
 }
 
-// Applies one option, named as the `dtx retarget` flag without dashes.
-void apply(RetargetSettings& s, const std::string& key, const json& v, const fs::path& base,
-           const std::string& where) {
-  const std::string at = where + ": option '" + key + "'";
-  auto str = [&]() {
-    if (!v.is_string()) throw InputError(at + ": expected a string");
-    check_path_characters(v.get<std::string>(), at);
-    return v.get<std::string>();
-  };
-  auto num = [&]() {
-    if (!v.is_number() || v.get<double>() < 0) throw InputError(at + ": expected a non-negative number");
-    return v.get<double>();
-  };
-  auto flag = [&]() {
-    if (!v.is_boolean()) throw InputError(at + ": expected true or false");
-    return v.get<bool>();
-  };
-  if (key == "source") s.source = resolve(base, str());
-  else if (key == "target") s.target = resolve(base, str());
-  else if (key == "output") s.output = resolve(base, str());
-  else if (key == "markers") s.markers = resolve(base, str());
-  else if (key == "correspondence") s.correspondence = resolve(base, str());
-  else if (key == "cache-dir") s.cache_dir = resolve(base, str());
-  else if (key == "pin") s.pins = resolve(base, str());
-  else if (key == "frames-obj") s.frames_obj = resolve(base, str());
-  else if (key == "fitted") s.fitted = resolve(base, str());
-  else if (key == "source-frames") {
-    s.source_frames.clear();
-    for (const auto& f : string_list(v, at))
-      for (auto& m : expand(resolve(base, f), at)) s.source_frames.push_back(std::move(m));
-  } else if (key == "animation") s.animations = string_list(v, at);
-  else if (key == "source-node") s.source_nodes = string_list(v, at);
-  else if (key == "target-node") s.target_nodes = string_list(v, at);
-  else if (key == "fps") s.fps = num();
-  else if (key == "mode") s.mode = str();
-  else if (key == "interpolation") s.interpolation = str();
-  else if (key == "quantize") s.quantize = flag();
-  else if (key == "max-error") s.max_error = num();
-  else if (key == "keep-target-rig") s.keep_target_rig = flag();
-  else if (key == "threshold") s.threshold = num();
-  else if (key == "orientation") s.orientation = str();
-  else if (key == "max-fit-distance") s.max_fit_distance = num();
-  else if (key == "max-folds") {
-    if (!v.is_number_integer() || v.get<long long>() < 0 || v.get<long long>() > 2147483647)
-      throw InputError(at + ": expected a non-negative integer");
-    s.max_folds = static_cast<int>(v.get<long long>());
-  }
-  else
-    throw InputError(at + ": unknown option (options are named as the `dtx retarget` flags, e.g. \"max-error\")");
-}
-
 std::string lower_ext(const std::string& p) {
   std::string e = fs::path(p).extension().string();
   for (char& c : e) c = char(std::tolower((unsigned char)c));
   return e;
 }
+
+// Applies one option (a row of dtx/options.h), named as the `dtx retarget`
+// flag without dashes.
+void apply(RetargetSettings& s, const std::string& key, const json& v, const fs::path& base,
+           const std::string& where) {
+  const std::string at = where + ": option '" + key + "'";
+  const OptionSpec* o = find_option(key);
+  if (!o) throw InputError(at + ": unknown option (options are named as the `dtx retarget` flags, e.g. \"max-error\")");
+  auto str = [&]() {
+    if (!v.is_string()) throw InputError(at + ": expected a string");
+    check_path_characters(v.get<std::string>(), at);
+    return v.get<std::string>();
+  };
+  std::visit(
+      [&](auto member) {
+        using V = std::decay_t<decltype(s.*member)>;
+        V& field = s.*member;
+        if constexpr (std::is_same_v<V, std::string>) {
+          field = resolve(base, str());
+          const std::string ext = lower_ext(field);
+          if (!field.empty() && !o->extensions.empty() &&
+              std::find(o->extensions.begin(), o->extensions.end(), ext.empty() ? ext : ext.substr(1)) ==
+                  o->extensions.end())
+            throw InputError(at + ": " + field + " must end in ." + o->extensions.front() +
+                             (o->extensions.size() > 1 ? " or ." + o->extensions.back() : std::string()));
+        } else if constexpr (std::is_same_v<V, std::vector<std::string>>) {
+          field.clear();
+          if (o->type == OptionType::Paths) {
+            for (const auto& f : string_list(v, at))
+              for (auto& m : expand(resolve(base, f), at)) field.push_back(std::move(m));
+          } else {
+            field = string_list(v, at);
+          }
+        } else if constexpr (std::is_same_v<V, bool>) {
+          if (!v.is_boolean()) throw InputError(at + ": expected true or false");
+          field = v.get<bool>();
+        } else if constexpr (std::is_same_v<V, int>) {
+          if (!v.is_number_integer() || v.get<long long>() < o->minimum || v.get<long long>() > 2147483647)
+            throw InputError(at + ": expected a non-negative integer");
+          field = static_cast<int>(v.get<long long>());
+        } else if constexpr (std::is_same_v<V, double>) {
+          if (!v.is_number() || v.get<double>() < o->minimum) throw InputError(at + ": expected a non-negative number");
+          field = v.get<double>();
+        } else {
+          static_assert(std::is_enum_v<V>);
+          const std::string name = str();
+          if (std::find(o->choices.begin(), o->choices.end(), name) == o->choices.end()) {
+            std::string list;
+            for (const std::string& c : o->choices) list += (list.empty() ? "" : ", ") + c;
+            throw InputError(at + ": '" + name + "' is not one of " + list);
+          }
+          set_choice(s, *o, name);
+        }
+      },
+      o->field);
+}
+
 
 std::vector<std::string> job_inputs(const RetargetSettings& s) {
   std::vector<std::string> in{s.source, s.target, s.markers, s.correspondence, s.pins};
@@ -124,15 +133,10 @@ std::vector<std::string> job_inputs(const RetargetSettings& s) {
   return in;
 }
 
-// Every written path under the output root, with the extension its role needs.
+// Every written path under the output root (apply() checked their extensions).
 void check_written_paths(const BatchJob& job, const std::string& where, const std::string& root,
                          const ManifestOptions& o) {
   const RetargetSettings& s = job.settings;
-  const std::string out_ext = lower_ext(s.output);
-  if (out_ext != ".glb" && out_ext != ".gltf")
-    throw InputError(where + ": output " + s.output + " must end in .glb or .gltf");
-  if (!s.fitted.empty() && lower_ext(s.fitted) != ".obj")
-    throw InputError(where + ": fitted " + s.fitted + " must end in .obj (it is written as OBJ)");
   if (o.allow_outside) return;
   std::vector<PathRole> written = job_outputs(s);
   if (!s.cache_dir.empty()) written.push_back({"cache-dir", s.cache_dir, true});

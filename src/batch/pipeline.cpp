@@ -13,6 +13,7 @@
 #include "dtx/error.h"
 #include "dtx/hash.h"
 #include "dtx/markers.h"
+#include "dtx/options.h"
 #include "dtx/path_safety.h"
 #include "dtx/transfer.h"
 
@@ -73,24 +74,17 @@ void check_paths(const CorrespondSettings& s, const std::string& report) {
 }
 
 void validate(const RetargetSettings& s) {
-  if (s.source.empty() || s.target.empty()) throw UsageError("retarget needs a SOURCE and a TARGET");
-  for (const auto& [role, p] : std::vector<std::pair<const char*, const std::string*>>{
-           {"SOURCE", &s.source}, {"TARGET", &s.target}, {"-o", &s.output}, {"--markers", &s.markers},
-           {"--correspondence", &s.correspondence}, {"--cache-dir", &s.cache_dir}, {"--pin", &s.pins},
-           {"--frames-obj", &s.frames_obj}, {"--fitted", &s.fitted}})
-    check_path_characters(*p, role);
-  for (const auto& f : s.source_frames) check_path_characters(f, "--source-frames");
-  if (!s.fitted.empty() && detail::extension(s.fitted) != "obj")
-    throw UsageError("--fitted " + s.fitted + ": the fitted mesh is written as OBJ and must end in .obj");
+  for (const OptionSpec& o : retarget_options())
+    if (const auto* m = std::get_if<std::string RetargetSettings::*>(&o.field); o.required && m && (s.**m).empty())
+      throw UsageError("retarget needs " + option_name(o) + " (" + o.help + ")");
+  check_option_values(s);
+  // The relations between options:
   if (!s.fitted.empty() && !s.correspondence.empty())
     throw UsageError("--fitted goes with --markers: a --correspondence file holds the triangle pairs, not the fitted "
                      "mesh (write it with dtx correspond --fitted)");
   if (!s.fitted.empty() && s.markers.empty())
     throw UsageError("--fitted writes the source fitted onto the target from --markers; give --markers too");
   if (s.max_memory < 0) throw UsageError("--max-memory must be >= 0");
-  const std::string out_ext = detail::extension(s.output);
-  if (out_ext != "glb" && out_ext != "gltf")
-    throw UsageError("-o " + s.output + ": the output must end in .glb or .gltf");
   if (!s.markers.empty() && !s.correspondence.empty())
     throw UsageError("--markers and --correspondence exclude each other: a correspondence file already holds "
                      "what the markers would compute");
@@ -99,16 +93,10 @@ void validate(const RetargetSettings& s) {
   if (!s.source_frames.empty() && !detail::is_static_mesh(s.source))
     throw UsageError("--source-frames goes with a static reference mesh (OBJ/PLY/OFF/STL) as SOURCE, not " +
                      s.source);
-  if (s.mode != "auto" && s.mode != "frames" && s.mode != "targets")
-    throw UsageError("--mode must be auto, frames or targets, not '" + s.mode + "'");
-  if (s.interpolation != "linear" && s.interpolation != "step")
-    throw UsageError("--interpolation must be linear or step, not '" + s.interpolation + "'");
-  if (s.mode == "targets" && !s.source_frames.empty())
+  if (s.mode == OutputMode::Targets && !s.source_frames.empty())
     throw UsageError("--mode targets needs a morph-target source; a pose sequence is transferred in frames mode");
-  if (s.max_error > 0 && s.mode == "targets")
+  if (s.max_error > 0 && s.mode == OutputMode::Targets)
     throw UsageError("--max-error builds a basis of frames; it does not apply to --mode targets");
-  if (s.fps < 0 || s.max_error < 0 || s.threshold < 0) throw UsageError("--fps, --max-error, --threshold must be >= 0");
-  parse_orientation(s.orientation);
   if (s.max_fit_distance >= 0 && s.markers.empty())
     throw UsageError("--max-fit-distance limits the fit computed from --markers; give --markers too");
 }

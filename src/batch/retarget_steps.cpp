@@ -228,8 +228,8 @@ ClipSelection select_clips(const RetargetSettings& s, const Side& src) {
   sel.animations = select_animations(src.asset, s.animations);
   bool skinned = false;
   for (const Instance& in : src.scene.instances) skinned = skinned || in.skinned;
-  sel.targets_mode = s.mode == "targets" ||
-                     (s.mode == "auto" && has_morph_animation(src.asset, src.scene) && !skinned && s.max_error == 0);
+  sel.targets_mode = s.mode == OutputMode::Targets ||
+                     (s.mode == OutputMode::Auto && has_morph_animation(src.asset, src.scene) && !skinned && s.max_error == 0);
   return sel;
 }
 
@@ -241,10 +241,10 @@ void check_frame_budget(const RetargetSettings& s, const Side& src, const Side& 
   const double frames = frame_count_bound(s, src);
   const double vs = double(src.scene.mesh.V.rows()), vt = double(tgt.scene.mesh.V.rows());
   const double need = frames * (vs + 2 * vt) * 3 * sizeof(double) + frames * vt * 3 * sizeof(float) +
-                      (s.mode == "targets" ? 0.0 : frames * frames * sizeof(float));
+                      (s.mode == OutputMode::Targets ? 0.0 : frames * frames * sizeof(float));
   if (need > budget) {
     const double per = (vs + 2 * vt) * 3 * sizeof(double) + vt * 3 * sizeof(float);  // need = f*per (+ 4 f^2)
-    const double fit = s.mode == "targets" ? std::floor(budget / per)
+    const double fit = s.mode == OutputMode::Targets ? std::floor(budget / per)
                                            : std::floor((-per + std::sqrt(per * per + 16 * budget)) / 8);
     throw ResourceError(s.source + ": " + std::to_string(long(frames)) + " frames (onto " + s.target + ", " +
                         std::to_string(long(vt)) + " vertices) would need about " + format_bytes(need) +
@@ -351,7 +351,7 @@ std::shared_ptr<const DeformationTransfer> factor_transfer(const RetargetSetting
                                                            Diagnostics& diag, RunReport& report) {
   const Side &src = sides.source, &tgt = sides.target;
   TransferOptions to;
-  to.orientation = parse_orientation(s.orientation);
+  to.orientation = s.orientation;
   to.measured_rotation = corr.measured_rotation;
   if (!s.pins.empty()) {
     to.pins = load_pins(s.pins, src, tgt);
@@ -360,7 +360,8 @@ std::shared_ptr<const DeformationTransfer> factor_transfer(const RetargetSetting
   std::string pin_key;
   for (const VertexPin& p : to.pins) pin_key += std::to_string(p.source) + ">" + std::to_string(p.target) + ";";
   const auto engine = shared.get<DeformationTransfer>(
-      "transfer:" + corr.key + ":" + hash_bytes(pin_key) + corr.source_hash + corr.target_hash + ":" + s.orientation,
+      "transfer:" + corr.key + ":" + hash_bytes(pin_key) + corr.source_hash + corr.target_hash + ":" +
+          orientation_name(s.orientation),
       [&]() -> std::shared_ptr<const DeformationTransfer> {
         return std::make_shared<const DeformationTransfer>(src.welded.mesh, tgt.welded.mesh, *corr.pairs, to, &diag);
       });
@@ -464,7 +465,7 @@ void write_output(const RetargetSettings& s, const Side& tgt, Frames&& fr, Diagn
   }
   WriteOptions wo;
   wo.mode = fr.targets_mode ? WriteOptions::Mode::Targets : WriteOptions::Mode::Frames;
-  wo.interpolation = s.interpolation == "step" ? Interpolation::Step : Interpolation::Linear;
+  wo.interpolation = s.interpolation;
   wo.quantize = s.quantize;
   wo.max_error = s.max_error;
   wo.keep_target_rig = s.keep_target_rig;

@@ -13,6 +13,8 @@
 #include <filesystem>
 #include <iostream>
 #include <sstream>
+#include <type_traits>
+#include <variant>
 #include <unistd.h>
 
 #include "inspect.h"
@@ -22,6 +24,7 @@
 #include "dtx/batch.h"
 #include "dtx/error.h"
 #include "dtx/hash.h"
+#include "dtx/options.h"
 #include "dtx/path_safety.h"
 #include "dtx/pipeline.h"
 #include "dtx/read.h"
@@ -54,51 +57,35 @@ extern "C" void on_signal(int sig) {
   ::_exit(128 + sig);
 }
 
-// The sampling and output options `retarget` and `convert` share.
-void add_sampling_and_output_options(CLI::App* c, dtx::RetargetSettings& s) {
-  c->add_option("--fps", s.fps, "sample clips at this rate instead of at their keyframe times")
-      ->check(CLI::NonNegativeNumber);
-  c->add_option("--mode", s.mode, "frames: one morph target per frame; targets: one per source morph target")
-      ->check(CLI::IsMember({"auto", "frames", "targets"}));
-  c->add_option("--interpolation", s.interpolation, "weights interpolation between frames (frames mode)")
-      ->check(CLI::IsMember({"linear", "step"}));
-  c->add_flag("--quantize", s.quantize, "write KHR_mesh_quantization morph deltas");
-  c->add_option("--max-error", s.max_error,
-                "replace per-frame targets by a smaller basis reproducing every frame within this fraction "
-                "of the bounding-box diagonal")
-      ->check(CLI::NonNegativeNumber);
+// The job options (the table of dtx/options.h) as flags of `c`: every row for
+// `retarget`, the rows marked for `convert` for it.
+void add_job_options(CLI::App* c, dtx::RetargetSettings& s, bool convert) {
+  for (const dtx::OptionSpec& o : dtx::retarget_options()) {
+    if (convert && !o.convert) continue;
+    std::visit(
+        [&](auto member) {
+          using V = std::decay_t<decltype(s.*member)>;
+          CLI::Option* opt = nullptr;
+          if constexpr (std::is_same_v<V, bool>) {
+            opt = c->add_flag(o.flag, s.*member, o.help);
+          } else if constexpr (std::is_enum_v<V>) {
+            opt = c->add_option_function<std::string>(
+                       o.flag, [&s, &o](const std::string& v) { dtx::set_choice(s, o, v); }, o.help)
+                      ->check(CLI::IsMember(o.choices));
+          } else {
+            opt = c->add_option(o.flag, s.*member, o.help);
+            if constexpr (std::is_arithmetic_v<V>) {
+              if (o.minimum >= 0) opt->check(CLI::NonNegativeNumber);
+            }
+          }
+          if (o.required) opt->required();
+        },
+        o.field);
+  }
 }
 
 void add_retarget_options(CLI::App* c, dtx::RetargetSettings& s) {
-  c->add_option("SOURCE", s.source, "source animation: glTF/GLB, FBX or COLLADA (morph or skinned) or reference OBJ/PLY/OFF")
-      ->required();
-  c->add_option("TARGET", s.target, "target mesh: glTF/GLB, FBX, COLLADA or OBJ/PLY/OFF/STL")->required();
-  c->add_option("-o,--output", s.output, "output .glb or .gltf")->required();
-  c->add_option("--source-frames", s.source_frames, "posed meshes of a static source, in frame order");
-  c->add_option("--markers", s.markers, "markers file (JSON or .cons) for a source and target of different topology");
-  c->add_option("--correspondence", s.correspondence, "correspondence file made by `dtx correspond`");
-  c->add_option("--cache-dir", s.cache_dir, "folder caching correspondences computed from markers");
-  c->add_option("--pin", s.pins, "pins file (markers format): target vertices that follow source vertices");
-  c->add_option("--frames-obj", s.frames_obj, "also write every transferred frame as an OBJ into this folder");
-  c->add_option("--fitted", s.fitted, "write the source fitted onto the target (OBJ), for inspection");
-  c->add_option("--animation", s.animations, "clip to transfer, by name or index (repeatable; default all)");
-  c->add_option("--source-node", s.source_nodes, "source node(s) to read meshes from (default: animated meshes)");
-  c->add_option("--target-node", s.target_nodes, "target node(s) to retarget onto (default: every mesh)");
-  add_sampling_and_output_options(c, s);
-  c->add_flag("--keep-target-rig", s.keep_target_rig, "keep the target's skin and joints (at bind pose)");
-  c->add_option("--threshold", s.threshold,
-                "compatible-triangle distance threshold, in mean target edge lengths (default 1)")
-      ->check(CLI::NonNegativeNumber);
-  c->add_option("--orientation", s.orientation,
-                "gradient rotation: auto (identity, axis-aligned or fitted, from the markers), identity, fitted")
-      ->check(CLI::IsMember({"auto", "identity", "fitted"}));
-  c->add_option("--max-fit-distance", s.max_fit_distance,
-                "fail (exit 10, no output) when the fit's mean distance exceeds this fraction of the target's "
-                "bbox diagonal")
-      ->check(CLI::NonNegativeNumber);
-  c->add_option("--max-folds", s.max_folds,
-                "fail (exit 10, no output) when a transferred frame folds more target triangles than this")
-      ->check(CLI::NonNegativeNumber);
+  add_job_options(c, s, false);
   c->add_flag("--force", s.force, "allow an output that is an input (or its buffer) or another output");
 }
 
@@ -107,11 +94,8 @@ void add_retarget_options(CLI::App* c, dtx::RetargetSettings& s) {
 void add_convert_options(CLI::App* c, dtx::RetargetSettings& s) {
   c->add_option("SOURCE", s.source, "animated FBX, COLLADA or glTF/GLB (skinned, blend shapes, node animation)")
       ->required();
-  c->add_option("-o,--output", s.output, "output .glb or .gltf")->required();
-  c->add_option("--frames-obj", s.frames_obj, "also write every frame as an OBJ into this folder");
-  c->add_option("--animation", s.animations, "clip to convert, by name or index (repeatable; default all)");
+  add_job_options(c, s, true);
   c->add_option("--node", s.source_nodes, "node(s) whose meshes to convert (default: every mesh)");
-  add_sampling_and_output_options(c, s);
   c->add_flag("--force", s.force, "allow an output that is an input (or its buffer) or another output");
 }
 
@@ -226,7 +210,7 @@ int main(int argc, char** argv) {
   retarget->add_option("--report", report_path, "write a JSON report (schemas/report.schema.json); - for stdout");
   std::string max_memory;
   retarget->add_option("--max-memory", max_memory,
-                       "memory budget of the decoded work, e.g. 16G (default 8G); above it: exit 10, before allocating");
+                       "memory budget of the decoded work, e.g. 16G (default 8G); above it: exit 11, before allocating");
 
   dtx::RetargetSettings cvs;
   auto* convert = app.add_subcommand("convert", "convert an animation (FBX, COLLADA, glTF) to glTF morph-target animation")

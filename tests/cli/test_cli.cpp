@@ -224,7 +224,7 @@ TEST_CASE("correspond once, retarget with --correspondence; a file for another t
 // meshes is exit 5 (docs/user-guide.md), and a file whose recorded sizes do
 // not match the meshes its hashes name (a forged or damaged header, here with
 // a pair past the real source's triangles) is exit 3, before any transfer.
-TEST_CASE("--correspondence: a file for other meshes is exit 5, one with sizes that do not match is exit 3") {
+TEST_CASE("retarget --correspondence: a file for other meshes is exit 5, one with sizes that do not match is exit 3") {
   const fs::path dir = dtx::test::fresh_dir("cli-corrsizes");
   const std::string src = kSamples + "source.gltf", tgt = kSamples + "target.gltf";
   const std::string corr = (dir / "c.dtxcorr").string();
