@@ -89,14 +89,26 @@ class OutputTransaction {
   };
   //! Files handed over so far, in order.
   const std::vector<Pending>& pending() const { return pending_; }
-  //! Renames every pending file in order, rolling back on failure. \throw WriteError
+  //! Renames every pending file in order, rolling back on failure, then
+  //! removes the files scheduled by remove_stale_frames(). \throw WriteError
   void commit();
 
  private:
   friend class AtomicFile;
+  friend void remove_stale_frames(const std::string&, const std::vector<std::string>&);
   std::vector<std::pair<std::string, bool>> captured_;
   std::vector<Pending> pending_;
+  std::vector<std::string> removals_;  // after the renames, at commit
 };
+
+//! Removes, in `folder`, the files named like dtx's frame OBJs
+//! (`frame_<digits>.obj`) whose names are not in `keep`: the frames an
+//! earlier, longer run (or one with wider numbers) left there, which would
+//! otherwise be read as part of this run's sequence. Other files are left
+//! alone. Inside an active OutputTransaction that captures the folder, the
+//! removal is deferred to its commit(), after the renames, so a job that fails
+//! leaves the previous frames as they were. \throw WriteError
+void remove_stale_frames(const std::string& folder, const std::vector<std::string>& keep);
 
 //! Removes every registered temporary file; async-signal-safe.
 void remove_pending_temporaries() noexcept;

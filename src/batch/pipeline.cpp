@@ -536,12 +536,15 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
       for (const OutputClip& c : fr.clips)
         for (const Points& p : c.frames) list.push_back(&p);
     while (std::pow(10.0, width) <= static_cast<double>(list.size())) ++width;
+    std::vector<std::string> names;
     for (std::size_t i = 0; i < list.size(); ++i) {
       char name[64];
       std::snprintf(name, sizeof name, "frame_%0*zu.obj", width, i);
       const std::string p = (fs::path(s.frames_obj) / name).string();
       detail::write_obj(p, *list[i], tgt.scene.mesh.F);
+      names.emplace_back(name);
     }
+    remove_stale_frames(s.frames_obj, names);
     report.outputs.push_back(s.frames_obj);
   }
   {

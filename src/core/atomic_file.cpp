@@ -270,6 +270,45 @@ void OutputTransaction::commit() {
   pending_.clear();
   rename_all(items);
   for (const Pending& p : items) unregister_temp(p.temp);
+  std::vector<std::string> removals = std::move(removals_);
+  removals_.clear();
+  for (const std::string& r : removals)
+    if (::unlink(r.c_str()) != 0 && errno != ENOENT)
+      throw WriteError(r + ": cannot remove a stale frame of an earlier run: " + std::strerror(errno));
+}
+
+namespace {
+
+bool frame_file_name(const std::string& n) {
+  constexpr std::string_view head = "frame_", tail = ".obj";
+  if (n.size() <= head.size() + tail.size() || n.compare(0, head.size(), head) != 0 ||
+      n.compare(n.size() - tail.size(), tail.size(), tail) != 0)
+    return false;
+  for (std::size_t i = head.size(); i < n.size() - tail.size(); ++i)
+    if (n[i] < '0' || n[i] > '9') return false;
+  return true;
+}
+
+}  // namespace
+
+void remove_stale_frames(const std::string& folder, const std::vector<std::string>& keep) {
+  const std::set<std::string> kept(keep.begin(), keep.end());
+  std::vector<std::string> stale;
+  std::error_code ec;
+  for (fs::directory_iterator it(folder, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    std::error_code sec;
+    if (!frame_file_name(name) || kept.count(name) || !it->is_regular_file(sec)) continue;
+    stale.push_back(it->path().string());
+  }
+  if (ec) throw WriteError(folder + ": cannot list the frames folder: " + ec.message());
+  if (t_active && t_active->captures((fs::path(folder) / "frame_0.obj").string())) {
+    for (std::string& s : stale) t_active->removals_.push_back(std::move(s));
+    return;
+  }
+  for (const std::string& s : stale)
+    if (::unlink(s.c_str()) != 0 && errno != ENOENT)
+      throw WriteError(s + ": cannot remove a stale frame of an earlier run: " + std::strerror(errno));
 }
 
 void write_file_atomic(const std::string& path, std::string_view bytes) {

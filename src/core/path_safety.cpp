@@ -1,6 +1,7 @@
 #include "dtx/path_safety.h"
 
 #include <sys/stat.h>
+#include <fcntl.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -144,16 +145,26 @@ void check_outputs(const std::vector<PathRole>& inputs, const std::vector<PathRo
   }
 }
 
+namespace {
+
+// With the effective IDs and capabilities, which the write itself will use
+// (access(2) checks the real ones, and grants root everything).
+bool can_access(const std::string& path, int mode) {
+  return ::faccessat(AT_FDCWD, path.c_str(), mode, AT_EACCESS) == 0;
+}
+
+}  // namespace
+
 void check_writable(const std::string& path) {
   if (path.empty()) return;
   struct stat st {};
   if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) {  // a frames folder that exists
-    if (::access(path.c_str(), W_OK | X_OK) != 0)
+    if (!can_access(path, W_OK | X_OK))
       throw WriteError(path + ": cannot write into this folder: " + std::strerror(errno));
     return;
   }
   if (::stat(path.c_str(), &st) == 0 && !S_ISREG(st.st_mode)) {
-    if (::access(path.c_str(), W_OK) != 0)
+    if (!can_access(path, W_OK))
       throw WriteError(path + ": cannot be written: " + std::strerror(errno));
     return;  // a device or FIFO, written in place
   }
@@ -163,7 +174,7 @@ void check_writable(const std::string& path) {
   if (dir.empty()) dir = ".";
   if (!fs::is_directory(dir, ec))
     throw WriteError(path + ": cannot be written: " + dir.string() + " is not a folder");
-  if (::access(dir.c_str(), W_OK | X_OK) != 0)
+  if (!can_access(dir.string(), W_OK | X_OK))
     throw WriteError(path + ": cannot be written: folder " + dir.string() + ": " + std::strerror(errno));
 }
 

@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "common/permissions.h"
 #include "common/run_command.h"
 #include "dtx/atomic_file.h"
 
@@ -94,15 +95,18 @@ TEST_CASE("hostile CLI: --report - is stdout; a symlinked or device report path 
 
 TEST_CASE("hostile CLI: a read-only output folder is refused before the work, naming the path and the reason",
           "[cli][hostile]") {
-  if (::geteuid() == 0) return;  // root writes into read-only folders
   const fs::path d = dtx::test::fresh_dir("hostile-cli-ro");
   fs::create_directories(d / "ro");
-  fs::permissions(d / "ro", fs::perms::owner_read | fs::perms::owner_exec);
-  const auto r = run(retarget(quote(kSource) + " " + quote(kTarget) + " -o " + quote((d / "ro" / "out.glb").string())));
+  fs::permissions(d / "ro", fs::perms::owner_read | fs::perms::owner_exec | fs::perms::group_read |
+                                fs::perms::group_exec | fs::perms::others_read | fs::perms::others_exec);
+  // as root (CI), without the capability that ignores permission bits
+  const auto r = run(dtx::test::without_dac_override(
+      retarget(quote(kSource) + " " + quote(kTarget) + " -o " + quote((d / "ro" / "out.glb").string()))));
   fs::permissions(d / "ro", fs::perms::owner_all);
   CHECK(r.code == 7);
   CHECK_THAT(r.err, Contains("ro/out.glb") && Contains("Permission denied"));
   CHECK_THAT(r.err, !Contains(".tmp-"));
+  CHECK(!fs::exists(d / "ro" / "out.glb"));
 }
 
 TEST_CASE("hostile CLI: --fitted needs --markers and an .obj name", "[cli][hostile]") {

@@ -12,6 +12,7 @@
 #include <sstream>
 #include <thread>
 
+#include "common/permissions.h"
 #include "dtx/atomic_file.h"
 #include "dtx/error.h"
 #include "dtx/path_safety.h"
@@ -112,17 +113,20 @@ TEST_CASE("path safety: a glTF's buffers and images are inputs too", "[core][hos
 
 TEST_CASE("path safety: an unwritable folder is found before the work, naming the path and the reason",
           "[core][hostile]") {
-  if (::geteuid() == 0) return;  // root writes anyway
   const fs::path d = fresh("ro");
   fs::create_directories(d / "ro");
   fs::permissions(d / "ro", fs::perms::owner_read | fs::perms::owner_exec);
-  try {
-    dtx::check_writable((d / "ro" / "deeper" / "out.glb").string());
-    FAIL("not refused");
-  } catch (const dtx::WriteError& e) {
-    CHECK(std::string(e.what()).find("out.glb") != std::string::npos);
-    CHECK(std::string(e.what()).find("Permission denied") != std::string::npos);
-    CHECK(std::string(e.what()).find(".tmp-") == std::string::npos);
+  {
+    const dtx::test::WithoutDacOverride as_owner;  // as root (CI) too
+    REQUIRE(as_owner.active());
+    try {
+      dtx::check_writable((d / "ro" / "deeper" / "out.glb").string());
+      FAIL("not refused");
+    } catch (const dtx::WriteError& e) {
+      CHECK(std::string(e.what()).find("out.glb") != std::string::npos);
+      CHECK(std::string(e.what()).find("Permission denied") != std::string::npos);
+      CHECK(std::string(e.what()).find(".tmp-") == std::string::npos);
+    }
   }
   fs::permissions(d / "ro", fs::perms::owner_all);
   CHECK_NOTHROW(dtx::check_writable((d / "ro" / "deeper" / "out.glb").string()));
