@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <filesystem>
 
+#include "dtx/atomic_file.h"
 #include "dtx/correspondence_cache.h"
 #include "dtx/error.h"
 #include "dtx/hash.h"
