@@ -42,7 +42,8 @@ enum class HashRole {
 using OptionField =
     std::variant<std::string RetargetSettings::*, std::vector<std::string> RetargetSettings::*,
                  double RetargetSettings::*, int RetargetSettings::*, bool RetargetSettings::*,
-                 OutputMode RetargetSettings::*, Interpolation RetargetSettings::*, Orientation RetargetSettings::*>;
+                 OutputMode RetargetSettings::*, Interpolation RetargetSettings::*, Orientation RetargetSettings::*,
+                 BasisWeights RetargetSettings::*>;
 
 //! One option: a row of the table.
 struct OptionSpec {

@@ -19,10 +19,22 @@ namespace dtx {
 
 //! What the output's morph targets hold (`--mode`).
 enum class OutputMode {
-  Auto,     //!< targets for a morph-animated, unskinned source without --max-error; else frames
+  Auto,     //!< targets for a morph-animated, unskinned source without a --max-error > 0; else frames
   Frames,   //!< one morph target per frame (WriteOptions::Mode::Frames)
   Targets,  //!< one per source morph target, the weights animations copied (WriteOptions::Mode::Targets)
 };
+
+//! How the weights of a basis are written (`--weights`, WriteOptions::Weights).
+enum class BasisWeights {
+  Nonnegative,  //!< every weight in [0, 1]: one more target holds the shift (importers that clamp play it)
+  Signed,       //!< the coefficients as they come, in [-1, 1]
+};
+
+//! Frames mode without --max-error: clips of more than kBasisFrames frames in
+//! all get a basis at kDefaultBasisError of the bbox diagonal, shorter ones one
+//! target per frame (docs/transfer.md, "Long clips: the default basis").
+inline constexpr long kBasisFrames = 64;
+inline constexpr double kDefaultBasisError = 1e-4;
 
 //! Options of one retarget job, named as the `dtx retarget` flags are (the
 //! batch manifest uses the same names without the leading dashes). Each
@@ -46,7 +58,10 @@ struct RetargetSettings {
   OutputMode mode = OutputMode::Auto;
   Interpolation interpolation = Interpolation::Linear;  //!< Linear or Step (frames mode)
   bool quantize = false;
-  double max_error = 0;                    //!< relative to bbox diagonal; 0 = one target per frame
+  //! Basis error, relative to the bbox diagonal; 0 = one target per frame;
+  //! < 0 (not given) = kDefaultBasisError beyond kBasisFrames frames, else 0.
+  double max_error = -1;
+  BasisWeights weights = BasisWeights::Nonnegative;  //!< with a basis: weights in [0, 1] or signed
   bool keep_target_rig = false;
   double threshold = 0;                    //!< compatible-triangle threshold, mean target edge lengths; 0 = default (1)
   Orientation orientation = Orientation::Auto;  //!< Auto, Identity or Fitted: gradient rotation (docs/transfer.md)

@@ -83,8 +83,12 @@ std::vector<OptionSpec> make_table() {
            [](OptionSpec& o) { o.hash = H::Value, o.convert = true; }),
       with(row("max-error", "--max-error", T::Number, &S::max_error,
                "replace per-frame targets by a smaller basis reproducing every frame within this fraction of the "
-               "bounding-box diagonal"),
+               "bounding-box diagonal; 0: one target per frame; default: 1e-4 for more than 64 frames, else 0"),
            [](OptionSpec& o) { o.hash = H::Value, o.convert = true; }),
+      with(row("weights", "--weights", T::Choice, &S::weights,
+               "with a basis: nonnegative (every weight in [0, 1], for importers that clamp shape keys) or "
+               "signed (one target fewer)"),
+           [](OptionSpec& o) { o.choices = {"nonnegative", "signed"}, o.hash = H::Value, o.convert = true; }),
       with(row("keep-target-rig", "--keep-target-rig", T::Flag, &S::keep_target_rig,
                "keep the target's skin and joints (at bind pose)"),
            [](OptionSpec& o) { o.hash = H::Value; }),

@@ -230,23 +230,28 @@ ClipSelection select_clips(const RetargetSettings& s, const Side& src) {
   bool skinned = false;
   for (const Instance& in : src.scene.instances) skinned = skinned || in.skinned;
   sel.targets_mode = s.mode == OutputMode::Targets ||
-                     (s.mode == OutputMode::Auto && has_morph_animation(src.asset, src.scene) && !skinned && s.max_error == 0);
+                     (s.mode == OutputMode::Auto && has_morph_animation(src.asset, src.scene) && !skinned && s.max_error <= 0);
   return sel;
 }
 
-// Frames are held in memory until written (source and target positions,
-// doubles, plus the output's float deltas); in frames mode the weights
-// animation holds frames x frames keys. Until frames are streamed, their
-// count is capped by the memory they would need.
+// Frames are held in memory until written: source, welded and transferred
+// positions (doubles), then the writer's. With one target per frame: its
+// double deltas (positions, normals), their floats and the buffer's copy,
+// and in frames mode frames x frames weights (doubles and floats); with a
+// basis (the default beyond kBasisFrames frames): the 3V x F delta matrix.
+// Until frames are streamed, their count is capped by the memory they would
+// need (docs/reliability.md, "frames: memory growing...").
 void check_frame_budget(const RetargetSettings& s, const Side& src, const Side& tgt, double budget) {
   const double frames = frame_count_bound(s, src);
   const double vs = double(src.scene.mesh.V.rows()), vt = double(tgt.scene.mesh.V.rows());
-  const double need = frames * (vs + 2 * vt) * 3 * sizeof(double) + frames * vt * 3 * sizeof(float) +
-                      (s.mode == OutputMode::Targets ? 0.0 : frames * frames * sizeof(float));
+  const bool targets = s.mode == OutputMode::Targets;
+  const bool basis = !targets && (s.max_error > 0 || (s.max_error < 0 && frames > double(kBasisFrames)));
+  const double per = (vs + 2 * vt) * 3 * sizeof(double) + vt * (basis ? 24.0 : 96.0);  // bytes a frame
+  const double square = basis || targets ? 0.0 : 12.0;                                  // bytes a frame^2
+  const double need = frames * per + square * frames * frames;
   if (need > budget) {
-    const double per = (vs + 2 * vt) * 3 * sizeof(double) + vt * 3 * sizeof(float);  // need = f*per (+ 4 f^2)
-    const double fit = s.mode == OutputMode::Targets ? std::floor(budget / per)
-                                           : std::floor((-per + std::sqrt(per * per + 16 * budget)) / 8);
+    const double fit = square == 0 ? std::floor(budget / per)
+                                   : std::floor((-per + std::sqrt(per * per + 4 * square * budget)) / (2 * square));
     throw ResourceError(s.source + ": " + std::to_string(long(frames)) + " frames (onto " + s.target + ", " +
                         std::to_string(long(vt)) + " vertices) would need about " + format_bytes(need) +
                         ", above the memory budget of " + format_bytes(budget) +
@@ -383,13 +388,14 @@ Folds transfer_frames(const DeformationTransfer& engine, const Sides& sides, Fra
   // Inverted triangles per frame, source and target, so a report shows
   // whether the transfer flips more than the source motion itself does.
   Folds folds;
+  const FoldCounter source_folds(src.welded.mesh), target_folds(tgt.welded.mesh);
   auto transfer_all = [&](std::vector<Points>& poses) {
     std::vector<Points> welded(poses.size());
     for (std::size_t i = 0; i < poses.size(); ++i) welded[i] = weld_positions(src.welded, poses[i]);
     std::vector<Points> out = engine.solve(welded, &diag);
     for (std::size_t i = 0; i < poses.size(); ++i) {
-      folds.source = std::max(folds.source, flipped_triangles(src.welded.mesh, welded[i]));
-      folds.target = std::max(folds.target, flipped_triangles(tgt.welded.mesh, out[i]));
+      folds.source = std::max(folds.source, source_folds.count(welded[i]));
+      folds.target = std::max(folds.target, target_folds.count(out[i]));
       poses[i] = unweld(tgt.welded, out[i]);
     }
   };
@@ -471,7 +477,11 @@ void write_output(const RetargetSettings& s, const Side& tgt, Frames&& fr, Diagn
   wo.mode = fr.targets_mode ? WriteOptions::Mode::Targets : WriteOptions::Mode::Frames;
   wo.interpolation = s.interpolation;
   wo.quantize = s.quantize;
-  wo.max_error = s.max_error;
+  // the default: a basis for long clips (docs/transfer.md, "Long clips: the default basis")
+  long frames = 0;
+  for (const OutputClip& c : fr.clips) frames += static_cast<long>(c.frames.size());
+  wo.max_error = s.max_error >= 0 ? s.max_error : (frames > kBasisFrames ? kDefaultBasisError : 0.0);
+  wo.weights = s.weights == BasisWeights::Signed ? WriteOptions::Weights::Signed : WriteOptions::Weights::Nonnegative;
   wo.keep_target_rig = s.keep_target_rig;
   OutputContent content;
   if (fr.targets_mode) {
@@ -487,7 +497,9 @@ void write_output(const RetargetSettings& s, const Side& tgt, Frames&& fr, Diagn
   report.counts["output_bytes"] = ws.bytes;
   report.counts["morph_targets_written"] = ws.morph_targets;
   report.counts["sparse_accessors"] = ws.sparse_accessors;
-  if (s.max_error > 0) {
+  const bool basis = !fr.targets_mode && wo.max_error > 0 && ws.basis_size > 0;
+  report.choices["basis"] = !basis ? "none" : s.max_error > 0 ? "given" : "default";
+  if (!fr.targets_mode && wo.max_error > 0) {
     report.counts["basis_size"] = ws.basis_size;
     report.counts["basis_error"] = ws.basis_error;
     report.counts["bytes_saved"] = ws.bytes_saved;
