@@ -479,7 +479,8 @@ void fit_delta_basis(GltfBuild& b) {
         for (int v = 0; v < inst.vertex_count; ++v) {
           const Index g = inst.first_vertex + v;
           const Eigen::Vector3d b = vectors.block(3 * g, j, 3, 1);
-          if (b.cwiseAbs().maxCoeff() > zero_tol) t.position.row(g) = (p.inv(v) * b).transpose();
+          // rows dropped as zero add up over the targets: each gets its share of the tolerance
+          if (b.cwiseAbs().maxCoeff() > zero_tol / double(T)) t.position.row(g) = (p.inv(v) * b).transpose();
         }
       }
     }

@@ -87,14 +87,20 @@ TEST_CASE("long clips: beyond 64 frames the default is a basis within its report
   CHECK(s.lo < 0.0);
   REQUIRE(b.frames.size() == 101);
   REQUIRE(e.frames.size() == 101);
-  const double diagonal = dtx::bbox_diagonal(e.frames[0]);
-  double worst = 0;
-  for (std::size_t k = 0; k < b.frames.size(); ++k)
+  // the error is a fraction of the rest mesh's diagonal (the target as read), not of a posed frame's
+  dtx::Diagnostics rd;
+  const double diagonal = dtx::bbox_diagonal(dtx::scene_mesh(dtx::read_asset(kCesium, rd)).mesh.V);
+  double worst = 0, worst_signed = 0;  // the signed file: the same basis without the shift
+  for (std::size_t k = 0; k < b.frames.size(); ++k) {
     worst = std::max(worst, (b.frames[k] - e.frames[k]).rowwise().norm().maxCoeff());
+    worst_signed = std::max(worst_signed, (s.frames[k] - e.frames[k]).rowwise().norm().maxCoeff());
+  }
+
   INFO("worst vertex / diagonal " << worst / diagonal << ", reported " << error);
   // the reported error, plus float storage of the deltas and weights
   CHECK(worst <= error * diagonal + 2e-6 * diagonal);
   CHECK(worst >= 0.25 * error * diagonal);  // and it is a real approximation
+  CHECK(worst_signed <= sign["counts"]["basis_error"].get<double>() * diagonal + 2e-6 * diagonal);
 }
 
 TEST_CASE("long clips: up to 64 frames the default output is one target per frame, as with --max-error 0") {
