@@ -24,6 +24,9 @@ struct ReadOptions {
   double max_memory = 8.0 * 1024 * 1024 * 1024;
 };
 
+//! A byte count as the memory-budget messages write it: "1.9 GiB", "512 MiB", "64 KiB".
+std::string format_bytes(double bytes);
+
 //! Reads any supported file, chosen by extension (case-insensitive): .gltf,
 //! .glb, .fbx, .dae, .obj, .ply, .off, .stl. FBX and COLLADA give the same
 //! Asset as glTF (nodes, skins, blend shapes as morph targets, node and

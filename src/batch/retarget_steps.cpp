@@ -25,17 +25,6 @@ std::string format_fraction(double x) {
   return buf;
 }
 
-std::string format_bytes(double b) {
-  char t[32];
-  if (b >= 1 << 30)
-    std::snprintf(t, sizeof t, "%.1f GiB", b / (1 << 30));
-  else if (b >= 1 << 20)
-    std::snprintf(t, sizeof t, "%.0f MiB", b / (1 << 20));
-  else
-    std::snprintf(t, sizeof t, "%.0f KiB", b / 1024);
-  return t;
-}
-
 // The target's nodes of the source's numbers, when they hold the source's
 // topology: a self-transfer of a multi-mesh file needs no --target-node.
 void narrow_target_to_source_nodes(const Side& src, Side& tgt) {

@@ -323,29 +323,21 @@ int main(int argc, char** argv) {
       report.inputs.push_back({"file", inspect_file, dtx::hash_file(inspect_file)});
       report.counts["meshes"] = asset.meshes.size();
       report.counts["animations"] = asset.animations.size();
-    } else if (*retarget) {
-      dtx::validate(rs);
-      dtx::check_paths(rs, report_path);  // before any work: inputs, outputs, writable folders
+    } else if (*retarget || *convert) {
+      dtx::RetargetSettings& s = *retarget ? rs : cvs;
+      if (*convert) {  // the source onto itself
+        cvs.target = cvs.source;
+        cvs.target_nodes = cvs.source_nodes;
+      }
+      dtx::validate(s);
+      dtx::check_paths(s, report_path);  // before any work: inputs, outputs, writable folders
       report_checked = true;
       // glTF, .bin, fitted and every frame land together when all are written, or not at all.
       dtx::OutputTransaction tx;
-      for (const dtx::PathRole& o : dtx::job_outputs(rs)) tx.capture(o.path, o.folder);
+      for (const dtx::PathRole& o : dtx::job_outputs(s)) tx.capture(o.path, o.folder);
       {
         dtx::OutputTransaction::Scope scope(tx);
-        report = dtx::retarget(rs, diag);
-      }
-      tx.commit();
-    } else if (*convert) {
-      cvs.target = cvs.source;
-      cvs.target_nodes = cvs.source_nodes;
-      dtx::validate(cvs);
-      dtx::check_paths(cvs, report_path);
-      report_checked = true;
-      dtx::OutputTransaction tx;
-      for (const dtx::PathRole& o : dtx::job_outputs(cvs)) tx.capture(o.path, o.folder);
-      {
-        dtx::OutputTransaction::Scope scope(tx);
-        report = dtx::retarget(cvs, diag);
+        report = dtx::retarget(s, diag);
       }
       tx.commit();
     } else if (markers_command.parsed()) {

@@ -23,7 +23,4 @@ double estimate_decoded_bytes(const tinygltf::Model& model);
 //! \throw ResourceError naming the file, the estimate and the budget
 void check_memory_budget(const tinygltf::Model& model, const std::string& path, const ReadOptions& options);
 
-//! "1.9 GiB", "512 MiB"
-std::string format_bytes(double bytes);
-
 }  // namespace dtx

@@ -1,23 +1,9 @@
 // dtx batch conventions (issue 15): source-frames globs, per-job figures in
 // the report, a report after an interrupt, --dry-run.
 
-#include <catch2/catch.hpp>
-
-#include <nlohmann/json.hpp>
-
-#include "common/run_command.h"
-#include "dtx/atomic_file.h"
-
-namespace fs = std::filesystem;
-using Catch::Matchers::Contains;
-using dtx::test::dtx_exe;
-using dtx::test::quote;
-using dtx::test::run;
-using nlohmann::json;
+#include "common/cli_test.h"
 
 namespace {
-const std::string kData = DTX_TEST_DATA;
-const std::string kSamples = std::string(DTX_SOURCE_DIR) + "/samples/";
 
 std::string write_manifest(const fs::path& dir, const json& m) {
   const std::string path = (dir / "jobs.json").string();

@@ -1,20 +1,10 @@
-#include <catch2/catch.hpp>
 
 #include <map>
-#include <nlohmann/json.hpp>
 #include <set>
 
-#include "common/run_command.h"
-#include "dtx/atomic_file.h"
-
-namespace fs = std::filesystem;
-using dtx::test::quote;
-using dtx::test::run;
-using nlohmann::json;
+#include "common/cli_test.h"
 
 namespace {
-
-const std::string kSamples = std::string(DTX_SOURCE_DIR) + "/samples/";
 
 // Eight small jobs on the shipped samples that share one correspondence.
 std::string make_manifest(const fs::path& dir, bool with_bad_job = false) {

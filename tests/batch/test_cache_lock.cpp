@@ -1,8 +1,6 @@
 // The correspondence cache lock (dtx::CacheLock, flock(2) on "<entry>.lock"):
 // exclusive across processes, and a killed holder never blocks the others.
 
-#include <catch2/catch.hpp>
-
 #include <signal.h>
 #include <sys/prctl.h>
 #include <sys/wait.h>
@@ -11,21 +9,14 @@
 #include <atomic>
 #include <chrono>
 #include <future>
-#include <nlohmann/json.hpp>
 #include <thread>
 
-#include "common/run_command.h"
-#include "dtx/atomic_file.h"
+#include "common/cli_test.h"
 #include "dtx/correspondence_cache.h"
 
-namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
-using dtx::test::quote;
-using dtx::test::run;
 
 namespace {
-
-const std::string kSamples = std::string(DTX_SOURCE_DIR) + "/samples/";
 
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
@@ -56,6 +47,29 @@ pid_t fork_holder(const std::string& entry) {
   ::close(ready[0]);
   REQUIRE(c == 'y');
   return pid;
+}
+
+// A retarget of the samples with --markers and --cache-dir, the name of its
+// cache entry (from a first run into dir/c0, whose output is dir/ref.glb),
+// and the empty cache folder dir/c1 the tests then lock that entry in.
+struct Entry {
+  std::string args;  // " -q retarget SOURCE TARGET --markers M"
+  std::string name;  // "corr-....dtxcorr"
+  fs::path cache;    // dir/c1
+};
+
+Entry held_entry(const fs::path& dir) {
+  Entry e;
+  e.args = " -q retarget " + quote(kSamples + "source.gltf") + " " + quote(kSamples + "target.gltf") + " --markers " +
+           quote(kSamples + "markers.json");
+  const auto first = run(dtx::test::dtx_exe() + e.args + " --cache-dir " + quote((dir / "c0").string()) + " -o " +
+                         quote((dir / "ref.glb").string()));
+  REQUIRE(first.code == 0);
+  for (const auto& f : fs::directory_iterator(dir / "c0")) e.name = f.path().filename().string();
+  REQUIRE(e.name.rfind("corr-", 0) == 0);
+  e.cache = dir / "c1";
+  fs::create_directories(e.cache);
+  return e;
 }
 
 void kill_and_reap(pid_t& pid) {
@@ -133,18 +147,9 @@ TEST_CASE("a lock file left behind by a dead holder does not block: no staleness
 
 TEST_CASE("dtx retarget waits for the process holding a cache entry's lock and computes it when that one dies") {
   const fs::path dir = dtx::test::fresh_dir("cache-lock-dtx");
-  const std::string args = " -q retarget " + quote(kSamples + "source.gltf") + " " + quote(kSamples + "target.gltf") +
-                           " --markers " + quote(kSamples + "markers.json");
-  // The entry's name, from a first run in another cache folder.
-  const auto first = run(dtx::test::dtx_exe() + args + " --cache-dir " + quote((dir / "c0").string()) + " -o " +
-                         quote((dir / "ref.glb").string()));
-  REQUIRE(first.code == 0);
-  std::string name;
-  for (const auto& e : fs::directory_iterator(dir / "c0")) name = e.path().filename().string();
-  REQUIRE(name.rfind("corr-", 0) == 0);
-
-  const fs::path cache = dir / "c1";
-  fs::create_directories(cache);
+  const Entry entry = held_entry(dir);
+  const std::string &args = entry.args, &name = entry.name;
+  const fs::path& cache = entry.cache;
   Holder holder((cache / name).string());
   const std::string report = (dir / "r.json").string(), err = (dir / "err.txt").string();
   auto waiter = std::async(std::launch::async, [&] {
@@ -182,15 +187,9 @@ TEST_CASE("dtx retarget waits for the process holding a cache entry's lock and c
 
 TEST_CASE("a waiter gives up after DTX_CACHE_LOCK_TIMEOUT and computes the entry itself") {
   const fs::path dir = dtx::test::fresh_dir("cache-lock-timeout");
-  const std::string args = " -q retarget " + quote(kSamples + "source.gltf") + " " + quote(kSamples + "target.gltf") +
-                           " --markers " + quote(kSamples + "markers.json");
-  const auto first = run(dtx::test::dtx_exe() + args + " --cache-dir " + quote((dir / "c0").string()) + " -o " +
-                         quote((dir / "ref.glb").string()));
-  REQUIRE(first.code == 0);
-  std::string name;
-  for (const auto& e : fs::directory_iterator(dir / "c0")) name = e.path().filename().string();
-  const fs::path cache = dir / "c1";
-  fs::create_directories(cache);
+  const Entry entry = held_entry(dir);
+  const std::string &args = entry.args, &name = entry.name;
+  const fs::path& cache = entry.cache;
   Holder holder((cache / name).string());
   const auto r = run("DTX_CACHE_LOCK_TIMEOUT=0.5 " + dtx::test::dtx_exe() + args + " --cache-dir " +
                      quote(cache.string()) + " -o " + quote((dir / "out.glb").string()) + " --report " +

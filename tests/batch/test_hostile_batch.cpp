@@ -1,28 +1,17 @@
 // Issue 13 in batch: a manifest writes only under its output root, never over
 // an input or another job's output, commits each job's outputs together with
 // the completion record last, and --resume checks every output.
-#include <catch2/catch.hpp>
 
 #include <filesystem>
 #include <fstream>
 #include <functional>
 #include <set>
 
-#include <nlohmann/json.hpp>
-
-#include "common/run_command.h"
-#include "dtx/atomic_file.h"
+#include "common/cli_test.h"
 #include "dtx/batch.h"
 #include "dtx/error.h"
 
-namespace fs = std::filesystem;
-using dtx::test::quote;
-using dtx::test::run;
-using nlohmann::json;
-
 namespace {
-
-const std::string kSamples = std::string(DTX_SOURCE_DIR) + "/samples/";
 
 json sample_job(const std::string& output) {
   return {{"source", kSamples + "source.gltf"}, {"target", kSamples + "target.gltf"},

@@ -1,14 +1,10 @@
-#include <catch2/catch.hpp>
 
 #include <cstdlib>
 #include <set>
 
-#include "common/run_command.h"
-#include "dtx/atomic_file.h"
+#include "common/cli_test.h"
 #include "dtx/batch.h"
 #include "dtx/error.h"
-
-using Catch::Matchers::Contains;
 
 namespace {
 std::string write_manifest(const std::filesystem::path& dir, const std::string& text) {

@@ -1,23 +1,9 @@
 // dtx batch --merge-reports: shard reports into one report of the manifest;
 // dtx batch --list; the Kubernetes example against what --shard auto reads.
 
-#include <catch2/catch.hpp>
-
-#include <nlohmann/json.hpp>
-
-#include "common/run_command.h"
-#include "dtx/atomic_file.h"
-
-namespace fs = std::filesystem;
-using dtx::test::dtx_exe;
-using dtx::test::quote;
-using dtx::test::run;
-using nlohmann::json;
+#include "common/cli_test.h"
 
 namespace {
-
-const std::string kSrc = DTX_SOURCE_DIR;
-const std::string kSamples = kSrc + "/samples/";
 
 // n small jobs on the shipped samples, one shared correspondence.
 std::string make_manifest(const fs::path& dir, int n, const std::string& name = "jobs.json") {

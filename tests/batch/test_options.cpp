@@ -1,21 +1,13 @@
 // The option table (dtx/options.h) is the one place options are spelled: the
 // schema, the manifest reader, the checks and the CLI all follow it.
-#include <catch2/catch.hpp>
-
-#include <nlohmann/json.hpp>
 
 #include <filesystem>
 #include <set>
 
-#include "common/run_command.h"
-#include "dtx/atomic_file.h"
+#include "common/cli_test.h"
 #include "dtx/batch.h"
 #include "dtx/error.h"
 #include "dtx/options.h"
-
-namespace fs = std::filesystem;
-using Catch::Matchers::Contains;
-using nlohmann::json;
 
 namespace {
 

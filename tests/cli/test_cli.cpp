@@ -1,6 +1,4 @@
-#include <catch2/catch.hpp>
 
-#include <nlohmann/json.hpp>
 
 #include <cmath>
 #include <cstdint>
@@ -9,21 +7,8 @@
 
 #include <Eigen/Core>
 
-#include "common/run_command.h"
-#include "dtx/atomic_file.h"
+#include "common/cli_test.h"
 #include "dtx/hash.h"
-
-namespace fs = std::filesystem;
-using Catch::Matchers::Contains;
-using dtx::test::dtx_exe;
-using dtx::test::quote;
-using dtx::test::run;
-using nlohmann::json;
-
-namespace {
-const std::string kData = DTX_TEST_DATA;
-const std::string kSamples = std::string(DTX_SOURCE_DIR) + "/samples/";
-}  // namespace
 
 TEST_CASE("version and help, with examples on every subcommand") {
   const auto v = run(dtx_exe() + " --version");

@@ -2,23 +2,9 @@
 // the subcommand, one summary line, integer counts, preview of a source's
 // chosen clip or of an OBJ pose sequence.
 
-#include <catch2/catch.hpp>
-
-#include <nlohmann/json.hpp>
-
-#include "common/run_command.h"
-#include "dtx/atomic_file.h"
-
-namespace fs = std::filesystem;
-using Catch::Matchers::Contains;
-using dtx::test::dtx_exe;
-using dtx::test::quote;
-using dtx::test::run;
-using nlohmann::json;
+#include "common/cli_test.h"
 
 namespace {
-const std::string kData = DTX_TEST_DATA;
-const std::string kSamples = std::string(DTX_SOURCE_DIR) + "/samples/";
 
 std::size_t lines(const std::string& s) { return static_cast<std::size_t>(std::count(s.begin(), s.end(), '\n')); }
 }  // namespace

@@ -3,20 +3,13 @@
 // converted Maya sausage replayed by three.js against Maya's own frames; blend
 // shapes as named morph targets (targets mode); an FBX source retargeted onto
 // a glTF and onto an OBJ target.
-#include <catch2/catch.hpp>
 
 #include <cmath>
-#include <nlohmann/json.hpp>
 
-#include "common/run_command.h"
+#include "common/cli_test.h"
 #include "dtx/read.h"
 #include "dtx/sample.h"
 #include "write/js_tools.h"
-
-namespace fs = std::filesystem;
-using dtx::test::dtx_exe;
-using dtx::test::quote;
-using dtx::test::run;
 
 namespace {
 

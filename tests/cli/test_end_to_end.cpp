@@ -1,25 +1,12 @@
 // End-to-end: dtx retarget on real assets, outputs checked by the Khronos
 // validator, by three.js (GLTFLoader + AnimationMixer) and by dtx's reader.
 
-#include <catch2/catch.hpp>
-
-#include <nlohmann/json.hpp>
-
-#include "common/run_command.h"
-#include "dtx/atomic_file.h"
+#include "common/cli_test.h"
 #include "dtx/read.h"
 #include "dtx/sample.h"
 #include "write/js_tools.h"
 
-namespace fs = std::filesystem;
-using dtx::test::dtx_exe;
-using dtx::test::quote;
-using dtx::test::run;
-using nlohmann::json;
-
 namespace {
-
-const std::string kData = DTX_TEST_DATA;
 
 // Sampled world-space poses of every clip of a file, concatenated.
 std::vector<dtx::Points> poses(const std::string& file, std::vector<double>* times = nullptr) {

@@ -1,7 +1,6 @@
 // Issue 13 through the command line: outputs that are inputs, --report - and
 // non-regular report paths, read-only folders, option combinations that
 // wrote nothing, the memory budget's exit code, overflowing outputs.
-#include <catch2/catch.hpp>
 
 #include <sys/stat.h>
 #include <unistd.h>
@@ -9,20 +8,9 @@
 #include <filesystem>
 #include <fstream>
 
-#include <nlohmann/json.hpp>
-
-#include "common/run_command.h"
-#include "dtx/atomic_file.h"
-
-namespace fs = std::filesystem;
-using Catch::Matchers::Contains;
-using dtx::test::dtx_exe;
-using dtx::test::quote;
-using dtx::test::run;
-using nlohmann::json;
+#include "common/cli_test.h"
 
 namespace {
-const std::string kSamples = std::string(DTX_SOURCE_DIR) + "/samples/";
 const std::string kSource = kSamples + "source.gltf", kTarget = kSamples + "target.gltf";
 
 // The samples' source and target differ in topology: every retarget takes the markers.

@@ -1,23 +1,12 @@
 // dtx markers check / convert from the command line (docs/markers.md).
-#include <catch2/catch.hpp>
-
-#include <nlohmann/json.hpp>
 
 #include <fstream>
 #include <sstream>
 
-#include "common/run_command.h"
-
-namespace fs = std::filesystem;
-using Catch::Matchers::Contains;
-using dtx::test::dtx_exe;
-using dtx::test::quote;
-using dtx::test::run;
-using nlohmann::json;
+#include "common/cli_test.h"
 
 namespace {
 const std::string kSumner = std::string(DTX_TEST_DATA) + "/sumner/";
-const std::string kSrc = DTX_SOURCE_DIR;
 
 std::string check_cmd(const std::string& markers, const std::string& extra = "") {
   return dtx_exe() + " markers check " + quote(kSumner + "horse-reference.obj") + " " +

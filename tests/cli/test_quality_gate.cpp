@@ -1,22 +1,9 @@
 // Orientation choice in the report, and the quality gate: poor fits and folds
 // warn; --max-fit-distance / --max-folds fail with exit 10 and no output.
-#include <catch2/catch.hpp>
 
-#include <nlohmann/json.hpp>
-
-#include "common/run_command.h"
-#include "dtx/atomic_file.h"
-
-namespace fs = std::filesystem;
-using Catch::Matchers::Contains;
-using dtx::test::dtx_exe;
-using dtx::test::quote;
-using dtx::test::run;
-using nlohmann::json;
+#include "common/cli_test.h"
 
 namespace {
-
-const std::string kSamples = std::string(DTX_SOURCE_DIR) + "/samples/";
 
 // The samples' markers with each target position moved two markers on:
 // every marker pairs two different body points.

@@ -1,19 +1,8 @@
 // Every JSON file dtx reads or writes validates against its schema in schemas/.
 
-#include <catch2/catch.hpp>
-
-#include "common/run_command.h"
-#include "dtx/atomic_file.h"
-
-namespace fs = std::filesystem;
-using dtx::test::dtx_exe;
-using dtx::test::quote;
-using dtx::test::run;
+#include "common/cli_test.h"
 
 namespace {
-
-const std::string kSrc = DTX_SOURCE_DIR;
-const std::string kSamples = kSrc + "/samples/";
 
 dtx::test::CommandResult check(const std::string& schema, const std::string& doc) {
   return run("python3 " + quote(kSrc + "/tests/schema_check.py") + " " + quote(kSrc + "/schemas/" + schema) + " " +

@@ -2,27 +2,16 @@
 // written output all live in the scene's world frame (what a glTF viewer
 // shows), checked against three.js's own replay of the source.
 
-#include <catch2/catch.hpp>
-
 #include <cmath>
 #include <cstring>
 #include <fstream>
 #include <map>
 
-#include <nlohmann/json.hpp>
-
-#include "common/run_command.h"
-#include "dtx/atomic_file.h"
+#include "common/cli_test.h"
 #include "dtx/read.h"
 #include "dtx/sample.h"
 #include "read/gltf_builder.h"
 #include "write/js_tools.h"
-
-namespace fs = std::filesystem;
-using dtx::test::dtx_exe;
-using dtx::test::quote;
-using dtx::test::run;
-using nlohmann::json;
 
 namespace {
 
