@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <filesystem>
 
+#include "dtx/atomic_file.h"
 #include "dtx/correspondence_cache.h"
 #include "dtx/error.h"
 #include "dtx/hash.h"
@@ -436,11 +437,14 @@ void write_frames_obj(const RetargetSettings& s, const Side& tgt, const Frames& 
     for (const OutputClip& c : fr.clips)
       for (const Points& p : c.frames) list.push_back(&p);
   const std::size_t width = std::max<std::size_t>(4, std::to_string(list.size()).size());
+  std::vector<std::string> names;
   for (std::size_t i = 0; i < list.size(); ++i) {
     const std::string n = std::to_string(i);
     const std::string name = "frame_" + std::string(width - std::min(width, n.size()), '0') + n + ".obj";
     write_obj((fs::path(s.frames_obj) / name).string(), *list[i], tgt.scene.mesh.F);
+    names.push_back(name);
   }
+  remove_stale_frames(s.frames_obj, names);  // an earlier, longer run's frames
   report.outputs.push_back(s.frames_obj);
 }
 
