@@ -51,8 +51,8 @@ struct OptionSpec {
   OptionType type = OptionType::Path;
   OptionField field;
   std::string help;
-  std::vector<std::string> choices;  //!< Choice: the names, in the order of the enum's values
-  std::vector<std::string> extensions;  //!< Path: the file must end in one of these (lower case, no dot); empty = any
+  std::vector<std::string> choices{};  //!< Choice: the names, in the order of the enum's values
+  std::vector<std::string> extensions{};  //!< Path: the file must end in one of these (lower case, no dot); empty = any
   double minimum = 0;                //!< Number, Integer: smallest value (the default may be below: "no limit")
   bool required = false;             //!< every job needs it (SOURCE, TARGET, -o)
   HashRole hash = HashRole::None;

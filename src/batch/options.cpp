@@ -20,85 +20,65 @@ using S = RetargetSettings;
 using T = OptionType;
 using H = HashRole;
 
+// The rows, in the order `dtx retarget --help` lists them. Fields left out
+// keep OptionSpec's defaults (no choices, minimum 0, optional, not hashed,
+// not an option of `dtx convert`).
 std::vector<OptionSpec> make_table() {
-  auto row = [](std::string key, std::string flag, T type, OptionField field, std::string help) {
-    OptionSpec o;
-    o.key = std::move(key);
-    o.flag = std::move(flag);
-    o.type = type;
-    o.field = field;
-    o.help = std::move(help);
-    return o;
-  };
-  auto with = [](OptionSpec o, auto&& change) {
-    change(o);
-    return o;
-  };
   return {
-      with(row("source", "SOURCE", T::Path, &S::source,
-               "source animation: glTF/GLB, FBX or COLLADA (morph or skinned) or reference OBJ/PLY/OFF"),
-           [](OptionSpec& o) { o.required = true, o.hash = H::Content; }),
-      with(row("target", "TARGET", T::Path, &S::target, "target mesh: glTF/GLB, FBX, COLLADA or OBJ/PLY/OFF/STL"),
-           [](OptionSpec& o) { o.required = true, o.hash = H::Content; }),
-      with(row("output", "-o,--output", T::Path, &S::output, "output .glb or .gltf"),
-           [](OptionSpec& o) { o.required = true, o.hash = H::FileName, o.convert = true, o.extensions = {"glb", "gltf"}; }),
-      with(row("source-frames", "--source-frames", T::Paths, &S::source_frames,
-               "posed meshes of a static source, in frame order"),
-           [](OptionSpec& o) { o.hash = H::Content; }),
-      with(row("markers", "--markers", T::Path, &S::markers,
-               "markers file (JSON or .cons) for a source and target of different topology"),
-           [](OptionSpec& o) { o.hash = H::Content; }),
-      with(row("correspondence", "--correspondence", T::Path, &S::correspondence,
-               "correspondence file made by `dtx correspond`"),
-           [](OptionSpec& o) { o.hash = H::Content; }),
-      row("cache-dir", "--cache-dir", T::Path, &S::cache_dir, "folder caching correspondences computed from markers"),
-      with(row("pin", "--pin", T::Path, &S::pins,
-               "pins file (markers format): target vertices that follow source vertices"),
-           [](OptionSpec& o) { o.hash = H::Content; }),
-      with(row("frames-obj", "--frames-obj", T::Path, &S::frames_obj,
-               "also write every transferred frame as an OBJ into this folder"),
-           [](OptionSpec& o) { o.convert = true; }),
-      with(row("fitted", "--fitted", T::Path, &S::fitted,
-               "write the source fitted onto the target (OBJ), for inspection"),
-           [](OptionSpec& o) { o.extensions = {"obj"}; }),
-      with(row("animation", "--animation", T::Strings, &S::animations,
-               "clip to transfer, by name or index (repeatable; default all)"),
-           [](OptionSpec& o) { o.hash = H::Value, o.convert = true; }),
-      with(row("source-node", "--source-node", T::Strings, &S::source_nodes,
-               "source node(s) to read meshes from (default: animated meshes)"),
-           [](OptionSpec& o) { o.hash = H::Value; }),
-      with(row("target-node", "--target-node", T::Strings, &S::target_nodes,
-               "target node(s) to retarget onto (default: every mesh)"),
-           [](OptionSpec& o) { o.hash = H::Value; }),
-      with(row("fps", "--fps", T::Number, &S::fps, "sample clips at this rate instead of at their keyframe times"),
-           [](OptionSpec& o) { o.hash = H::Value, o.convert = true; }),
-      with(row("mode", "--mode", T::Choice, &S::mode,
-               "frames: one morph target per frame; targets: one per source morph target; auto: targets for a "
-               "morph-animated source"),
-           [](OptionSpec& o) { o.choices = {"auto", "frames", "targets"}, o.hash = H::Value, o.convert = true; }),
-      with(row("interpolation", "--interpolation", T::Choice, &S::interpolation,
-               "weights interpolation between frames (frames mode)"),
-           [](OptionSpec& o) { o.choices = {"linear", "step"}, o.hash = H::Value, o.convert = true; }),
-      with(row("quantize", "--quantize", T::Flag, &S::quantize, "write KHR_mesh_quantization morph deltas"),
-           [](OptionSpec& o) { o.hash = H::Value, o.convert = true; }),
-      with(row("max-error", "--max-error", T::Number, &S::max_error,
-               "replace per-frame targets by a smaller basis reproducing every frame within this fraction of the "
-               "bounding-box diagonal"),
-           [](OptionSpec& o) { o.hash = H::Value, o.convert = true; }),
-      with(row("keep-target-rig", "--keep-target-rig", T::Flag, &S::keep_target_rig,
-               "keep the target's skin and joints (at bind pose)"),
-           [](OptionSpec& o) { o.hash = H::Value; }),
-      with(row("threshold", "--threshold", T::Number, &S::threshold,
-               "compatible-triangle distance threshold, in mean target edge lengths (default 1)"),
-           [](OptionSpec& o) { o.hash = H::Value; }),
-      with(row("orientation", "--orientation", T::Choice, &S::orientation,
-               "gradient rotation: auto (identity, axis-aligned or fitted, from the markers), identity, fitted"),
-           [](OptionSpec& o) { o.choices = {"auto", "identity", "fitted"}, o.hash = H::Value; }),
-      row("max-fit-distance", "--max-fit-distance", T::Number, &S::max_fit_distance,
-          "fail (exit 10, no output) when the fit's mean distance exceeds this fraction of the target's bbox "
-          "diagonal"),
-      row("max-folds", "--max-folds", T::Integer, &S::max_folds,
-          "fail (exit 10, no output) when a transferred frame folds more target triangles than this"),
+      {.key = "source", .flag = "SOURCE", .type = T::Path, .field = &S::source,
+       .help = "source animation: glTF/GLB, FBX or COLLADA (morph or skinned) or reference OBJ/PLY/OFF",
+       .required = true, .hash = H::Content},
+      {.key = "target", .flag = "TARGET", .type = T::Path, .field = &S::target,
+       .help = "target mesh: glTF/GLB, FBX, COLLADA or OBJ/PLY/OFF/STL", .required = true, .hash = H::Content},
+      {.key = "output", .flag = "-o,--output", .type = T::Path, .field = &S::output, .help = "output .glb or .gltf",
+       .extensions = {"glb", "gltf"}, .required = true, .hash = H::FileName, .convert = true},
+      {.key = "source-frames", .flag = "--source-frames", .type = T::Paths, .field = &S::source_frames,
+       .help = "posed meshes of a static source, in frame order", .hash = H::Content},
+      {.key = "markers", .flag = "--markers", .type = T::Path, .field = &S::markers,
+       .help = "markers file (JSON or .cons) for a source and target of different topology", .hash = H::Content},
+      {.key = "correspondence", .flag = "--correspondence", .type = T::Path, .field = &S::correspondence,
+       .help = "correspondence file made by `dtx correspond`", .hash = H::Content},
+      {.key = "cache-dir", .flag = "--cache-dir", .type = T::Path, .field = &S::cache_dir,
+       .help = "folder caching correspondences computed from markers"},
+      {.key = "pin", .flag = "--pin", .type = T::Path, .field = &S::pins,
+       .help = "pins file (markers format): target vertices that follow source vertices", .hash = H::Content},
+      {.key = "frames-obj", .flag = "--frames-obj", .type = T::Path, .field = &S::frames_obj,
+       .help = "also write every transferred frame as an OBJ into this folder", .convert = true},
+      {.key = "fitted", .flag = "--fitted", .type = T::Path, .field = &S::fitted,
+       .help = "write the source fitted onto the target (OBJ), for inspection", .extensions = {"obj"}},
+      {.key = "animation", .flag = "--animation", .type = T::Strings, .field = &S::animations,
+       .help = "clip to transfer, by name or index (repeatable; default all)", .hash = H::Value, .convert = true},
+      {.key = "source-node", .flag = "--source-node", .type = T::Strings, .field = &S::source_nodes,
+       .help = "source node(s) to read meshes from (default: animated meshes)", .hash = H::Value},
+      {.key = "target-node", .flag = "--target-node", .type = T::Strings, .field = &S::target_nodes,
+       .help = "target node(s) to retarget onto (default: every mesh)", .hash = H::Value},
+      {.key = "fps", .flag = "--fps", .type = T::Number, .field = &S::fps,
+       .help = "sample clips at this rate instead of at their keyframe times", .hash = H::Value, .convert = true},
+      {.key = "mode", .flag = "--mode", .type = T::Choice, .field = &S::mode,
+       .help = "frames: one morph target per frame; targets: one per source morph target; auto: targets for a "
+               "morph-animated source",
+       .choices = {"auto", "frames", "targets"}, .hash = H::Value, .convert = true},
+      {.key = "interpolation", .flag = "--interpolation", .type = T::Choice, .field = &S::interpolation,
+       .help = "weights interpolation between frames (frames mode)", .choices = {"linear", "step"},
+       .hash = H::Value, .convert = true},
+      {.key = "quantize", .flag = "--quantize", .type = T::Flag, .field = &S::quantize,
+       .help = "write KHR_mesh_quantization morph deltas", .hash = H::Value, .convert = true},
+      {.key = "max-error", .flag = "--max-error", .type = T::Number, .field = &S::max_error,
+       .help = "replace per-frame targets by a smaller basis reproducing every frame within this fraction of the "
+               "bounding-box diagonal",
+       .hash = H::Value, .convert = true},
+      {.key = "keep-target-rig", .flag = "--keep-target-rig", .type = T::Flag, .field = &S::keep_target_rig,
+       .help = "keep the target's skin and joints (at bind pose)", .hash = H::Value},
+      {.key = "threshold", .flag = "--threshold", .type = T::Number, .field = &S::threshold,
+       .help = "compatible-triangle distance threshold, in mean target edge lengths (default 1)", .hash = H::Value},
+      {.key = "orientation", .flag = "--orientation", .type = T::Choice, .field = &S::orientation,
+       .help = "gradient rotation: auto (identity, axis-aligned or fitted, from the markers), identity, fitted",
+       .choices = {"auto", "identity", "fitted"}, .hash = H::Value},
+      {.key = "max-fit-distance", .flag = "--max-fit-distance", .type = T::Number, .field = &S::max_fit_distance,
+       .help = "fail (exit 10, no output) when the fit's mean distance exceeds this fraction of the target's bbox "
+               "diagonal"},
+      {.key = "max-folds", .flag = "--max-folds", .type = T::Integer, .field = &S::max_folds,
+       .help = "fail (exit 10, no output) when a transferred frame folds more target triangles than this"},
   };
 }
 
