@@ -22,11 +22,8 @@
 #include <vector>
 
 #include <Eigen/Geometry>
-#include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
-#include <OpenMesh/Tools/Decimater/DecimaterT.hh>
-#include <OpenMesh/Tools/Decimater/ModNormalFlippingT.hh>
-#include <OpenMesh/Tools/Decimater/ModQuadricT.hh>
 
+#include "decimate.h"
 #include "dtx/correspond.h"
 #include "dtx/markers.h"
 #include "dtx/prepare.h"
@@ -37,51 +34,8 @@ namespace {
 
 using dtx::Points;
 
-struct Traits : OpenMesh::DefaultTraits {
-  using Point = OpenMesh::Vec3d;
-  using Normal = OpenMesh::Vec3d;
-};
-using OMesh = OpenMesh::TriMesh_ArrayKernelT<Traits>;
-
-struct Decimated {
-  dtx::TriMesh mesh;
-  std::vector<int> original;  // horse vertex of each kept vertex
-};
-
-Decimated decimate(const dtx::TriMesh& horse, int vertices) {
-  OMesh m;
-  std::vector<OMesh::VertexHandle> vh;
-  for (Eigen::Index v = 0; v < horse.V.rows(); ++v)
-    vh.push_back(m.add_vertex(OMesh::Point(horse.V(v, 0), horse.V(v, 1), horse.V(v, 2))));
-  for (Eigen::Index f = 0; f < horse.F.rows(); ++f) m.add_face(vh[horse.F(f, 0)], vh[horse.F(f, 1)], vh[horse.F(f, 2)]);
-  m.request_face_normals();
-  m.update_face_normals();
-  OpenMesh::VPropHandleT<int> orig;
-  m.add_property(orig);
-  for (Eigen::Index v = 0; v < horse.V.rows(); ++v) m.property(orig, vh[v]) = static_cast<int>(v);
-  OpenMesh::Decimater::DecimaterT<OMesh> dec(m);
-  OpenMesh::Decimater::ModQuadricT<OMesh>::Handle quadric;
-  OpenMesh::Decimater::ModNormalFlippingT<OMesh>::Handle flips;
-  dec.add(quadric);
-  dec.add(flips);
-  dec.module(quadric).unset_max_err();
-  dec.initialize();
-  dec.decimate_to(static_cast<std::size_t>(vertices));
-  m.garbage_collection();
-  Decimated out;
-  out.mesh.V.resize(static_cast<Eigen::Index>(m.n_vertices()), 3);
-  for (const auto v : m.vertices()) {
-    const auto p = m.point(v);
-    out.mesh.V.row(v.idx()) << p[0], p[1], p[2];
-    out.original.push_back(m.property(orig, v));
-  }
-  out.mesh.F.resize(static_cast<Eigen::Index>(m.n_faces()), 3);
-  for (const auto f : m.faces()) {
-    int k = 0;
-    for (const auto v : m.fv_range(f)) out.mesh.F(f.idx(), k++) = v.idx();
-  }
-  return out;
-}
+using dtx_bench::Decimated;
+using dtx_bench::decimate;
 
 // Farthest-point spread of `count` kept vertices (deterministic).
 std::vector<int> spread(const Points& V, int count) {

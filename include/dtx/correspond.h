@@ -87,6 +87,8 @@ MarkerSimilarity marker_similarity(const TriMesh& source, const TriMesh& target,
 //! Deforms `source` toward `target` (both welded solver meshes): similarity
 //! pre-alignment (Umeyama) on the markers, then the two-phase minimization of
 //! eq. 14 with the marker vertices held at their target positions.
+//! With no markers at all (meshes that overlap, see measure_overlap): no
+//! pre-alignment and no phase 1; phase 2 starts from the source as it is.
 //! Returns #V_source by 3 fitted positions (unreferenced vertices: pre-aligned).
 //! \throw CorrespondenceError (markers out of range, fewer than 3 or
 //!        collinear), SolverError (factorization/solve failed)
@@ -103,6 +105,34 @@ Correspondence compatible_triangles(const TriMesh& fitted_source, const TriMesh&
 
 //! Mean edge length of a mesh (0 if it has no triangles).
 double mean_edge_length(const TriMesh& mesh);
+
+//! Distances of one mesh's vertices (those on a triangle) to the other's
+//! surface, as fractions of the target's bounding-box diagonal.
+struct OverlapSide {
+  double mean = 0, p90 = 0, max = 0;
+};
+
+//! How far two rest meshes occupy the same space (docs/correspondence.md,
+//! "Without markers"): LOD chains, remeshes and re-exports do; different
+//! characters, or one moved or rotated, do not.
+struct Overlap {
+  double bbox_iou = 0;        //!< axis-aligned bounding boxes: intersection / union volume
+  double diagonal_ratio = 0;  //!< source bbox diagonal / target bbox diagonal
+  OverlapSide source_to_target, target_to_source;
+  double surface_distance = 0;  //!< the larger of the two mean distances
+  bool overlaps = false;        //!< bbox_iou >= kOverlapMinIoU and surface_distance <= kOverlapMaxDistance
+  double seconds = 0;
+};
+
+//! Limits of the overlap test, measured (docs/correspondence.md): decimated
+//! and remeshed copies lie far inside, horse/camel and moved copies far outside.
+inline constexpr double kOverlapMinIoU = 0.9;
+inline constexpr double kOverlapMaxDistance = 0.005;
+
+//! Measures the overlap of two welded solver meshes (exact closest points on
+//! each surface from the other's vertices). 	hrow CorrespondenceError (no
+//! triangles, zero extent), InputError (non-finite positions)
+Overlap measure_overlap(const TriMesh& source, const TriMesh& target, int threads = 2);
 
 //! fit_source, then compatible_triangles with threshold = options.threshold
 //! times the target's mean edge length; fills the report.

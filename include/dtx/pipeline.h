@@ -22,7 +22,7 @@ struct RetargetSettings {
   std::string target;                      //!< glTF/GLB or OBJ/PLY/OFF/STL
   std::string output;                      //!< .glb or .gltf
   std::vector<std::string> source_frames;  //!< posed meshes of a static source, in order
-  std::string markers;                     //!< markers JSON or .cons
+  std::string markers;                     //!< markers JSON or .cons, or kAutoMarkers
   std::string correspondence;              //!< explicit correspondence file
   std::string cache_dir;                   //!< correspondence cache folder
   std::string pins;                        //!< pins file (markers format): target vertices that follow source vertices
@@ -47,6 +47,11 @@ struct RetargetSettings {
   bool force = false;                      //!< allow outputs that are inputs or other outputs
   double max_memory = 0;                   //!< bytes the decoded work may take; 0 = kDefaultMaxMemory
 };
+
+//! `--markers auto` (manifest `"markers": "auto"`): no markers, the
+//! closest-point fit alone where the rest meshes overlap (docs/markers.md).
+//! Also what a job with no markers and different topologies does.
+inline constexpr const char* kAutoMarkers = "auto";
 
 //! Warning levels of the quality gate (docs/transfer.md, "Quality gate"):
 //! good markers give a mean fit distance of 0.0011-0.0016 of the diagonal,

@@ -78,7 +78,7 @@ void apply(RetargetSettings& s, const std::string& key, const json& v, const fs:
   if (key == "source") s.source = resolve(base, str());
   else if (key == "target") s.target = resolve(base, str());
   else if (key == "output") s.output = resolve(base, str());
-  else if (key == "markers") s.markers = resolve(base, str());
+  else if (key == "markers") s.markers = str() == kAutoMarkers ? std::string(kAutoMarkers) : resolve(base, str());
   else if (key == "correspondence") s.correspondence = resolve(base, str());
   else if (key == "cache-dir") s.cache_dir = resolve(base, str());
   else if (key == "pin") s.pins = resolve(base, str());
@@ -116,7 +116,8 @@ std::string lower_ext(const std::string& p) {
 }
 
 std::vector<std::string> job_inputs(const RetargetSettings& s) {
-  std::vector<std::string> in{s.source, s.target, s.markers, s.correspondence, s.pins};
+  std::vector<std::string> in{s.source, s.target, s.markers == kAutoMarkers ? std::string() : s.markers,
+                              s.correspondence, s.pins};
   in.insert(in.end(), s.source_frames.begin(), s.source_frames.end());
   for (const std::string& g : {s.source, s.target})
     for (const std::string& f : referenced_files(g)) in.push_back(f);

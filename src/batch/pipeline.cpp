@@ -10,6 +10,7 @@
 #include <mutex>
 #include <optional>
 
+#include "markerless.h"
 #include "pipeline_util.h"
 #include "dtx/atomic_file.h"
 #include "dtx/correspond.h"
@@ -95,7 +96,7 @@ void check_paths(const RetargetSettings& s, const std::string& report) {
   std::vector<PathRole> in = gltf_inputs("SOURCE", s.source), t = gltf_inputs("TARGET", s.target);
   in.insert(in.end(), t.begin(), t.end());
   for (const auto& f : s.source_frames) in.push_back({"--source-frames", f});
-  in.push_back({"--markers", s.markers});
+  in.push_back({"--markers", s.markers == kAutoMarkers ? std::string() : s.markers});
   in.push_back({"--correspondence", s.correspondence});
   in.push_back({"--pin", s.pins});
   std::vector<PathRole> out = gltf_outputs("-o", s.output);
@@ -405,13 +406,22 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
                                   " (target mesh hash differs); recompute it with dtx correspond");
       return std::make_shared<const Correspondence>(std::move(r.pairs));
     });
-  } else if (!s.markers.empty()) {
-    report.inputs.push_back({"markers", s.markers, hash_file(s.markers)});
-    const std::vector<Marker> markers = resolve_markers(read_markers(s.markers), src.welded, tgt.welded);
+  } else if (const bool markerless = detail::markerless(s, src, tgt); !s.markers.empty() || markerless) {
+    // markerless: --markers auto, or no markers and different topologies: the
+    // closest-point fit alone where the rest meshes overlap (docs/markers.md).
+    std::vector<Marker> markers;
+    if (markerless) {
+      detail::require_overlap(s, src, tgt, report);
+    } else {
+      report.inputs.push_back({"markers", s.markers, hash_file(s.markers)});
+      markers = resolve_markers(read_markers(s.markers), src.welded, tgt.welded);
+    }
+    const std::string fit_name = markerless ? s.source + " -> " + s.target + " (no markers)" : s.markers;
     CorrespondOptions co;
     if (s.threshold > 0) co.threshold = s.threshold;
     corr_key = "markers:" + src_hash + tgt_hash + hash_markers(markers) + settings_key(co.threshold);
-    measured_rotation = marker_similarity(src.welded.mesh, tgt.welded.mesh, markers).rotation;
+    measured_rotation = markerless ? Eigen::Matrix3d::Identity()
+                                   : marker_similarity(src.welded.mesh, tgt.welded.mesh, markers).rotation;
     bool computed_here = false;  // false: another job of this process made it (shared), or the cache had it
     const auto fit = shared->get<CorrespondResult>(corr_key, [&]() -> std::shared_ptr<const CorrespondResult> {
       computed_here = true;
@@ -425,14 +435,15 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
     report.counts["flipped_triangles"] = fr_report.flipped_triangles;
     report.counts["correspondence_from_cache"] = fr_report.from_cache || !computed_here ? 1 : 0;
     // Quality gate, fit part: before any work or output.
+    if (markerless) detail::require_markerless_fit(s, fr_report);
     if (s.max_fit_distance >= 0 && fr_report.mean_distance > s.max_fit_distance)
-      throw QualityError(s.markers + ": the fit of the source onto the target is poor: mean distance " +
+      throw QualityError(fit_name + ": the fit of the source onto the target is poor: mean distance " +
                          format_fraction(fr_report.mean_distance) + " of the target's bbox diagonal, above " +
                          "--max-fit-distance " + format_fraction(s.max_fit_distance) +
                          " (good markers give about 0.0016); check that the markers pair the same body points, "
                          "in the same axes");
     if (fr_report.mean_distance > kWarnFitDistance)
-      diag.warn(s.markers + ": the fit of the source onto the target is poor (mean distance " +
+      diag.warn(fit_name + ": the fit of the source onto the target is poor (mean distance " +
                 format_fraction(fr_report.mean_distance) + " of the target's bbox diagonal; good markers give "
                 "about 0.0016): check that the markers pair the same body points, in the same axes");
     if (!s.fitted.empty()) {

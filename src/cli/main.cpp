@@ -75,7 +75,9 @@ void add_retarget_options(CLI::App* c, dtx::RetargetSettings& s) {
   c->add_option("TARGET", s.target, "target mesh: glTF/GLB, FBX, COLLADA or OBJ/PLY/OFF/STL")->required();
   c->add_option("-o,--output", s.output, "output .glb or .gltf")->required();
   c->add_option("--source-frames", s.source_frames, "posed meshes of a static source, in frame order");
-  c->add_option("--markers", s.markers, "markers file (JSON or .cons) for a source and target of different topology");
+  c->add_option("--markers", s.markers, "markers file (JSON, .cons or YAML) for a source and target of different topology, or 'auto': "
+                "none, the closest-point fit alone where the rest meshes overlap (also the default without "
+                "--markers)");
   c->add_option("--correspondence", s.correspondence, "correspondence file made by `dtx correspond`");
   c->add_option("--cache-dir", s.cache_dir, "folder caching correspondences computed from markers");
   c->add_option("--pin", s.pins, "pins file (markers format): target vertices that follow source vertices");

@@ -84,11 +84,16 @@ Points fit_source(const TriMesh& source, const TriMesh& target, const std::vecto
                                 " is paired with two different target vertices");
     fixed_target[mk.source] = mk.target;
   }
+  // No markers: the meshes overlap (measure_overlap); the fit starts from the
+  // source where it is (no pre-alignment) and runs phase 2 only.
+  const bool markerless = markers.empty();
   const int k_markers = static_cast<int>(markers.size());
-  if (k_markers < 3)
+  if (k_markers < 3 && !markerless)
     throw CorrespondenceError("fit_source: " + std::to_string(k_markers) +
                               " markers; the similarity pre-alignment needs at least 3 non-collinear ones");
-  const MarkerSimilarity ms = marker_similarity(source, target, markers);
+  if (markerless && options.w_closest.empty())
+    throw UsageError("fit_source: a fit without markers needs at least one phase-2 step (w_closest)");
+  const MarkerSimilarity ms = markerless ? MarkerSimilarity{} : marker_similarity(source, target, markers);
   const double scale = ms.scale;
   const Eigen::Matrix3d sR = ms.linear;
   const Eigen::Vector3d shift = ms.translation;
@@ -165,7 +170,7 @@ Points fit_source(const TriMesh& source, const TriMesh& target, const std::vecto
   std::vector<int> anchor_vertices;
   for (int v = 0; v < n; ++v)
     if (col[v] >= 0 && !anchored_root[find_root(parent, v)]) anchor_vertices.push_back(v);
-  if (!anchor_vertices.empty() && diag)
+  if (!anchor_vertices.empty() && diag && !markerless)
     diag->warn("fit_source: " + std::to_string(anchor_vertices.size()) +
                " source vertices lie in connected components without markers; they follow the closest points only");
 
@@ -274,7 +279,8 @@ Points fit_source(const TriMesh& source, const TriMesh& target, const std::vecto
   detail::SurfaceLocator locator(tgt);
   Points Y = Y0;
   for (int i = 0; i < nfixed; ++i) Y.row(fixed_list[i]) = Xfixed.row(i);
-  std::vector<double> schedule{0.0};
+  std::vector<double> schedule;
+  if (!markerless) schedule.push_back(0.0);  // phase 1: markers only
   schedule.insert(schedule.end(), options.w_closest.begin(), options.w_closest.end());
   std::vector<int> free_vertices;
   for (int v = 0; v < n; ++v)
