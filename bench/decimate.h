@@ -39,7 +39,6 @@ inline OMesh to_openmesh(const dtx::TriMesh& in, OpenMesh::VPropHandleT<int>* or
 }
 
 inline Decimated from_openmesh(OMesh& m, const OpenMesh::VPropHandleT<int>& orig, bool keep_origin) {
-  m.garbage_collection();
   Decimated out;
   out.mesh.V.resize(static_cast<Eigen::Index>(m.n_vertices()), 3);
   for (const auto v : m.vertices()) {
@@ -66,6 +65,7 @@ inline void decimate_to(OMesh& m, int vertices) {
   dec.module(quadric).unset_max_err();
   dec.initialize();
   dec.decimate_to(static_cast<std::size_t>(vertices));
+  m.garbage_collection();  // while the decimater holds the status attributes it needs
 }
 
 //! Decimated to about `vertices` vertices, each kept vertex an original one.
@@ -76,35 +76,36 @@ inline Decimated decimate(const dtx::TriMesh& mesh, int vertices) {
   return from_openmesh(m, orig, true);
 }
 
-//! A new triangulation of the same surface whose vertices moved off it: each
-//! triangle split in four at its edge midpoints, decimated to `vertices`
-//! (mixing original vertices and midpoints), then one Taubin smoothing step
+//! A new triangulation of the same surface whose vertices moved off it:
+//! decimated to `vertices` / 4, each triangle split in four at its edge
+//! midpoints (back to about `vertices`), then one Taubin smoothing step
 //! (lambda 0.5, mu -0.53), which moves every vertex a little.
 inline Decimated remesh(const dtx::TriMesh& mesh, int vertices) {
-  dtx::TriMesh split;
+  const dtx::TriMesh coarse = decimate(mesh, vertices / 4).mesh;
   std::map<std::pair<int, int>, int> mid;
   std::vector<Eigen::RowVector3d> V;
-  for (Eigen::Index v = 0; v < mesh.V.rows(); ++v) V.push_back(mesh.V.row(v));
+  for (Eigen::Index v = 0; v < coarse.V.rows(); ++v) V.push_back(coarse.V.row(v));
   auto midpoint = [&](int a, int b) {
-    const auto key = std::minmax(a, b);
-    auto [it, fresh] = mid.emplace(key, static_cast<int>(V.size()));
-    if (fresh) V.push_back(0.5 * (mesh.V.row(a) + mesh.V.row(b)));
+    const std::pair<int, int> key{std::min(a, b), std::max(a, b)};
+    const auto [it, fresh] = mid.emplace(key, static_cast<int>(V.size()));
+    if (fresh) V.push_back(0.5 * (coarse.V.row(a) + coarse.V.row(b)));
     return it->second;
   };
   std::vector<Eigen::RowVector3i> F;
-  for (Eigen::Index f = 0; f < mesh.F.rows(); ++f) {
-    const int a = mesh.F(f, 0), b = mesh.F(f, 1), c = mesh.F(f, 2);
+  for (Eigen::Index f = 0; f < coarse.F.rows(); ++f) {
+    const int a = coarse.F(f, 0), b = coarse.F(f, 1), c = coarse.F(f, 2);
     const int ab = midpoint(a, b), bc = midpoint(b, c), ca = midpoint(c, a);
     F.emplace_back(a, ab, ca);
     F.emplace_back(ab, b, bc);
     F.emplace_back(ca, bc, c);
     F.emplace_back(ab, bc, ca);
   }
-  split.V.resize(static_cast<Eigen::Index>(V.size()), 3);
-  for (std::size_t v = 0; v < V.size(); ++v) split.V.row(static_cast<Eigen::Index>(v)) = V[v];
-  split.F.resize(static_cast<Eigen::Index>(F.size()), 3);
-  for (std::size_t f = 0; f < F.size(); ++f) split.F.row(static_cast<Eigen::Index>(f)) = F[f];
-  Decimated d = decimate(split, vertices);
+  Decimated d;
+  d.mesh.V.resize(static_cast<Eigen::Index>(V.size()), 3);
+  for (std::size_t v = 0; v < V.size(); ++v) d.mesh.V.row(static_cast<Eigen::Index>(v)) = V[v];
+  d.mesh.F.resize(static_cast<Eigen::Index>(F.size()), 3);
+  for (std::size_t f = 0; f < F.size(); ++f) d.mesh.F.row(static_cast<Eigen::Index>(f)) = F[f];
+  d.original.assign(V.size(), -1);
   // Taubin step on the umbrella operator (neighbours from the triangles).
   std::vector<std::set<int>> nb(static_cast<std::size_t>(d.mesh.V.rows()));
   for (Eigen::Index f = 0; f < d.mesh.F.rows(); ++f)
@@ -123,7 +124,6 @@ inline Decimated remesh(const dtx::TriMesh& mesh, int vertices) {
     }
     d.mesh.V = next;
   }
-  for (int& o : d.original) o = -1;
   return d;
 }
 

@@ -126,8 +126,8 @@ struct Overlap {
 
 //! Limits of the overlap test, measured (docs/correspondence.md): decimated
 //! and remeshed copies lie far inside, horse/camel and moved copies far outside.
-inline constexpr double kOverlapMinIoU = 0.9;
-inline constexpr double kOverlapMaxDistance = 0.005;
+inline constexpr double kOverlapMinIoU = 0.95;
+inline constexpr double kOverlapMaxDistance = 0.0025;
 
 //! Measures the overlap of two welded solver meshes (exact closest points on
 //! each surface from the other's vertices). 	hrow CorrespondenceError (no
