@@ -77,6 +77,46 @@ std::string format_cons(const MarkerFile& markers, const std::string& name);
 //! Markers as dtx-markers JSON (schemas/markers.schema.json), names kept.
 std::string format_markers_json(const MarkerFile& markers);
 
+// ---- dtx markers auto: markers from rigs (docs/markers.md) ----
+
+//! A skinned mesh as the rig pairing sees it.
+struct Rig {
+  std::vector<std::string> joints;            //!< joint names (may be empty: such joints are never paired)
+  std::vector<Eigen::Vector3d> positions;     //!< rest world position of each joint
+  //! #V_welded by #joints: skin weight of each joint at each welded solver vertex.
+  Eigen::MatrixXd weights;
+};
+
+//! The key names are compared by after the exact name: the part after the
+//! last ':' or '|' (`mixamorig:`, `Armature|`), split at separators and
+//! lower-to-upper case changes, lower-cased, without `mixamorig` / `bip01` /
+//! `bip001` tokens, `left`/`l` and `right`/`r` as a `.l` / `.r` suffix:
+//! "mixamorig:LeftUpLeg", "Bip01 L UpLeg" and "up_leg_L" all give "upleg.l".
+std::string joint_key(const std::string& name);
+
+//! Reads a joint map (schemas/joint-map.schema.json): source joint name ->
+//! target joint name. 	hrow InputError naming the file
+std::vector<std::pair<std::string, std::string>> read_joint_map(const std::string& path);
+
+struct RigMarkers {
+  MarkerFile markers;                     //!< position markers, one per placed joint pair, named after the joints
+  std::vector<std::pair<std::string, std::string>> pairs;  //!< joint pairs placed (source, target)
+  std::vector<std::string> unmatched_source, unmatched_target;  //!< joints with a name but no partner
+  std::vector<std::string> skipped;       //!< pairs not placed, with the reason
+};
+
+//! Pairs the joints of two rigs (the joint map first, then exact names, then
+//! joint_key; a name or key shared by several joints of one side is not
+//! used), and for each pair places a marker on each mesh at the vertex
+//! nearest to the joint's rest position among the vertices the joint
+//! dominates (weight >= 0.5). Pairs where a joint dominates no vertex, or
+//! whose vertex an earlier pair took, are skipped.
+//! 	hrow CorrespondenceError when fewer than 3 pairs are placed, naming the
+//!        unmatched joints
+RigMarkers rig_markers(const Rig& source, const WeldedMesh& source_mesh, const Rig& target,
+                       const WeldedMesh& target_mesh,
+                       const std::vector<std::pair<std::string, std::string>>& joint_map = {});
+
 // ---- dtx markers check (docs/markers.md) ----
 
 struct MarkerCheckOptions {

@@ -4,6 +4,7 @@
 #include "markers_command.h"
 
 #include <cstdio>
+#include <map>
 #include <iostream>
 #include <sstream>
 
@@ -31,6 +32,50 @@ WeldedMesh load(const std::string& path, const std::vector<std::string>& nodes, 
   return weld(scene.mesh);
 }
 
+// A skinned scene as dtx markers auto needs it: every joint of the skins of
+// the selected skinned instances, at its rest world position, and each
+// welded vertex's weights (from its first original vertex).
+Rig load_rig(const std::string& path, const std::vector<std::string>& nodes, Diagnostics& diag, WeldedMesh* welded) {
+  const Asset asset = read_asset(path, diag);
+  MeshSelection sel;
+  sel.nodes = nodes;
+  const SceneMesh scene = scene_mesh(asset, sel);
+  if (scene.mesh.F.rows() == 0) throw InputError(path + ": the selected meshes have no triangles");
+  *welded = weld(scene.mesh);
+  const std::vector<Eigen::Affine3d> world = world_transforms(asset, rest_state(asset));
+  Rig rig;
+  std::map<int, int> column;  // node -> joint column
+  for (const Instance& in : scene.instances) {
+    const int skin = in.skinned ? asset.nodes[in.node].skin : -1;
+    if (skin < 0) continue;
+    for (int node : asset.skins[skin].joints)
+      if (column.emplace(node, static_cast<int>(rig.joints.size())).second) {
+        rig.joints.push_back(asset.nodes[node].name);
+        rig.positions.push_back(world[node].translation());
+      }
+  }
+  if (rig.joints.empty())
+    throw UsageError(path + ": the selected meshes are not skinned; dtx markers auto pairs the joints of two "
+                     "skinned meshes (docs/markers.md)");
+  rig.weights = Eigen::MatrixXd::Zero(welded->mesh.V.rows(), static_cast<Eigen::Index>(rig.joints.size()));
+  for (const Instance& in : scene.instances) {
+    const int skin = in.skinned ? asset.nodes[in.node].skin : -1;
+    if (skin < 0) continue;
+    const Primitive& prim = asset.meshes[in.mesh].primitives[in.primitive];
+    const std::vector<int>& joints = asset.skins[skin].joints;
+    for (int v = 0; v < in.vertex_count && v < prim.joints.rows(); ++v) {
+      const int original = in.first_vertex + v, w = welded->to_welded[original];
+      if (welded->to_original[w] != original) continue;
+      for (Eigen::Index c = 0; c < prim.joints.cols(); ++c) {
+        const int j = prim.joints(v, c);
+        if (j >= 0 && j < static_cast<int>(joints.size()) && prim.weights(v, c) > 0)
+          rig.weights(w, column.at(joints[j])) += prim.weights(v, c);
+      }
+    }
+  }
+  return rig;
+}
+
 nlohmann::ordered_json vec(const Eigen::Vector3d& v) { return nlohmann::ordered_json::array({v.x(), v.y(), v.z()}); }
 
 std::string flags_text(const MarkerCheckEntry& e) {
@@ -53,7 +98,7 @@ std::string fmt(const char* f, double a, double b = 0, double c = 0) {
 }  // namespace
 
 MarkersCommand::MarkersCommand(CLI::App& app) {
-  markers_ = app.add_subcommand("markers", "check marker files and convert between their formats (docs/markers.md)");
+  markers_ = app.add_subcommand("markers", "make markers from rigs, check marker files, convert between their formats (docs/markers.md)");
   markers_->require_subcommand(1);
   markers_->footer("Example:\n  dtx markers check horse.obj camel.obj --markers horse-camel.cons\n"
                    "  dtx markers convert markers.yaml -o markers.cons");
@@ -76,6 +121,18 @@ MarkersCommand::MarkersCommand(CLI::App& app) {
                      "near-duplicates: both ends within this fraction of each mesh's bbox diagonal (default 0.005)")
       ->check(CLI::NonNegativeNumber);
 
+  auto_ = markers_->add_subcommand("auto", "markers from two skinned meshes whose joints pair by name (or through "
+                                          "--joint-map): one marker per joint pair on the vertices it dominates")
+              ->footer("Example:\n  dtx markers auto Fox.glb Fox-remesh.glb -o markers.json\n"
+                       "  dtx markers auto hero.glb villain.glb --joint-map joints.json -o markers.json");
+  auto_->add_option("SOURCE", source_, "skinned source mesh (glTF/GLB)")->required();
+  auto_->add_option("TARGET", target_, "skinned target mesh (glTF/GLB)")->required();
+  auto_->add_option("-o,--output", output_, "markers JSON to write (schemas/markers.schema.json)")->required();
+  auto_->add_option("--joint-map", joint_map_, "JSON source joint name -> target joint name (schemas/joint-map.schema.json)");
+  auto_->add_option("--source-node", source_nodes_, "source node(s)");
+  auto_->add_option("--target-node", target_nodes_, "target node(s)");
+  auto_->add_flag("--force", force_, "allow an output that is an input");
+
   convert_ = markers_->add_subcommand("convert", "convert a markers file (JSON, .cons, YAML) to .cons or JSON")
                  ->footer("Example:\n  dtx markers convert markers.yaml -o markers.cons");
   convert_->add_option("IN", input_, "markers file (JSON, .cons or YAML)")->required();
@@ -85,6 +142,7 @@ MarkersCommand::MarkersCommand(CLI::App& app) {
 
 int MarkersCommand::run(Diagnostics& diag) const {
   if (check_->parsed()) return run_check(diag);
+  if (auto_->parsed()) return run_auto(diag);
   return run_convert();
 }
 
@@ -100,6 +158,36 @@ int MarkersCommand::run_convert() const {
   const std::string text = ext == ".cons" ? format_cons(m, input_) : format_markers_json(m);
   write_file_atomic(output_, text);
   std::cout << m.markers.size() << " markers written to " << output_ << "\n";
+  return 0;
+}
+
+int MarkersCommand::run_auto(Diagnostics& diag) const {
+  for (const std::string* p : {&source_, &target_, &output_, &joint_map_}) check_path_characters(*p, "markers auto");
+  std::string ext = output_.substr(output_.find_last_of('.') == std::string::npos ? output_.size() : output_.find_last_of('.'));
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (ext != ".json") throw UsageError("-o " + output_ + ": the rig markers are position markers, written as .json");
+  if (!force_) check_outputs({{"SOURCE", source_}, {"TARGET", target_}, {"--joint-map", joint_map_}}, {{"-o", output_}});
+  check_writable(output_);
+  const auto joint_map = joint_map_.empty() ? std::vector<std::pair<std::string, std::string>>{} : read_joint_map(joint_map_);
+  WeldedMesh src, tgt;
+  const Rig src_rig = load_rig(source_, source_nodes_, diag, &src);
+  const Rig tgt_rig = load_rig(target_, target_nodes_, diag, &tgt);
+  RigMarkers r = rig_markers(src_rig, src, tgt_rig, tgt, joint_map);
+  r.markers.path = output_;
+  resolve_markers(r.markers, src, tgt);  // refuses collinear placements before anything is written
+  write_file_atomic(output_, format_markers_json(r.markers));
+  auto list = [](const std::vector<std::string>& v) {
+    std::string s;
+    for (const std::string& x : v) s += (s.empty() ? "" : ", ") + x;
+    return s.empty() ? std::string("none") : s;
+  };
+  std::cout << r.pairs.size() << " joint pairs placed as markers (source " << src_rig.joints.size() << " joints, target "
+            << tgt_rig.joints.size() << ")\n"
+            << "unmatched source joints: " << list(r.unmatched_source) << "\n"
+            << "unmatched target joints: " << list(r.unmatched_target) << "\n";
+  for (const std::string& k : r.skipped) std::cout << "skipped: " << k << "\n";
+  std::cout << "wrote " << output_ << "; check it with: dtx markers check " << source_ << " " << target_
+            << " --markers " << output_ << "\n";
   return 0;
 }
 
