@@ -41,7 +41,8 @@ Overlap require_overlap(const RetargetSettings& s, const Side& source, const Sid
   report.time("overlap", o.seconds);
   if (!o.overlaps)
     throw CorrespondenceError(
-        s.source + " and " + s.target + ": different topologies" +
+        s.source + ": " + describe_selection(source) + "; " + s.target + ": " + describe_selection(target) +
+        ": different topologies" +
         (s.markers == kAutoMarkers ? std::string() : std::string(" and no --markers")) +
         ", and the rest meshes do not overlap (bounding-box IoU " + fraction(o.bbox_iou) + ", mean surface distance " +
         fraction(o.surface_distance) + " of the target's diagonal; without markers dtx needs IoU >= " +

@@ -265,7 +265,7 @@ TEST_CASE("gltf: the document, untouched by the reader, round-trips through tiny
 TEST_CASE("gltf: every glTF and Sumner file in tests/data reads", "[read][gltf]") {
   // Only the folders checked in detail above: tests/data also holds inputs that are meant to fail.
   namespace fs = std::filesystem;
-  for (const auto& [folder, expected] : {std::pair<std::string, std::size_t>{"gltf", 8}, {"sumner", 12}}) {
+  for (const auto& [folder, expected] : {std::pair<std::string, std::size_t>{"gltf", 9}, {"sumner", 13}}) {
     std::size_t files = 0;
     for (const auto& e : fs::recursive_directory_iterator(std::string(DTX_TEST_DATA) + "/" + folder)) {
       const std::string ext = e.path().extension().string();
@@ -278,7 +278,9 @@ TEST_CASE("gltf: every glTF and Sumner file in tests/data reads", "[read][gltf]"
       ++files;
     }
     INFO(folder);
-    CHECK(files == expected);  // gltf: 8 glTF/GLB files; sumner: the horse, its ten poses and the camel
+    // gltf: 8 glTF/GLB files and CesiumMan's remesh (OBJ); sumner: the horse, its ten poses, the camel
+    // and the decimated horse
+    CHECK(files == expected);
   }
 }
 
