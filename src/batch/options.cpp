@@ -35,7 +35,10 @@ std::vector<OptionSpec> make_table() {
       {.key = "source-frames", .flag = "--source-frames", .type = T::Paths, .field = &S::source_frames,
        .help = "posed meshes of a static source, in frame order", .hash = H::Content},
       {.key = "markers", .flag = "--markers", .type = T::Path, .field = &S::markers,
-       .help = "markers file (JSON or .cons) for a source and target of different topology", .hash = H::Content},
+       .help = "markers file (JSON, .cons or YAML) for a source and target of different topology, or \"auto\": "
+               "none, the closest-point fit alone where the rest meshes overlap (also what a job without "
+               "markers does then; docs/markers.md)",
+       .hash = H::Content},
       {.key = "correspondence", .flag = "--correspondence", .type = T::Path, .field = &S::correspondence,
        .help = "correspondence file made by `dtx correspond`", .hash = H::Content},
       {.key = "cache-dir", .flag = "--cache-dir", .type = T::Path, .field = &S::cache_dir,
