@@ -84,7 +84,8 @@ void apply(RetargetSettings& s, const std::string& key, const json& v, const fs:
         using V = std::decay_t<decltype(s.*member)>;
         V& field = s.*member;
         if constexpr (std::is_same_v<V, std::string>) {
-          field = resolve(base, str());
+          const bool auto_markers = member == &RetargetSettings::markers && str() == kAutoMarkers;
+          field = auto_markers ? std::string(kAutoMarkers) : resolve(base, str());
           const std::string ext = lower_ext(field);
           if (!field.empty() && !o->extensions.empty() &&
               std::find(o->extensions.begin(), o->extensions.end(), ext.empty() ? ext : ext.substr(1)) ==
@@ -125,7 +126,8 @@ void apply(RetargetSettings& s, const std::string& key, const json& v, const fs:
 
 
 std::vector<std::string> job_inputs(const RetargetSettings& s) {
-  std::vector<std::string> in{s.source, s.target, s.markers, s.correspondence, s.pins};
+  std::vector<std::string> in{s.source, s.target, s.markers == kAutoMarkers ? std::string() : s.markers,
+                              s.correspondence, s.pins};
   in.insert(in.end(), s.source_frames.begin(), s.source_frames.end());
   for (const std::string& g : {s.source, s.target})
     for (const std::string& f : referenced_files(g)) in.push_back(f);

@@ -54,7 +54,7 @@ void check_paths(const RetargetSettings& s, const std::string& report) {
   std::vector<PathRole> in = gltf_inputs("SOURCE", s.source), t = gltf_inputs("TARGET", s.target);
   in.insert(in.end(), t.begin(), t.end());
   for (const auto& f : s.source_frames) in.push_back({"--source-frames", f});
-  in.push_back({"--markers", s.markers});
+  in.push_back({"--markers", s.markers == kAutoMarkers ? std::string() : s.markers});
   in.push_back({"--correspondence", s.correspondence});
   in.push_back({"--pin", s.pins});
   std::vector<PathRole> out = gltf_outputs("-o", s.output);

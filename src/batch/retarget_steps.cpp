@@ -2,6 +2,8 @@
 
 #include "retarget_steps.h"
 
+#include "markerless.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -24,17 +26,6 @@ std::string format_fraction(double x) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.4g", x);
   return buf;
-}
-
-std::string format_bytes(double b) {
-  char t[32];
-  if (b >= 1 << 30)
-    std::snprintf(t, sizeof t, "%.1f GiB", b / (1 << 30));
-  else if (b >= 1 << 20)
-    std::snprintf(t, sizeof t, "%.0f MiB", b / (1 << 20));
-  else
-    std::snprintf(t, sizeof t, "%.0f KiB", b / 1024);
-  return t;
 }
 
 // The target's nodes of the source's numbers, when they hold the source's
@@ -273,8 +264,9 @@ Frames sample_frames(const RetargetSettings& s, const Side& src, const ClipSelec
 CorrespondenceStep find_correspondence(const RetargetSettings& s, const Sides& sides, SharedWork& shared,
                                        Diagnostics& diag, RunReport& report) {
   CorrespondenceStep c = !s.correspondence.empty() ? file_correspondence(s, sides, shared, report)
-                         : !s.markers.empty()      ? marker_correspondence(s, sides, shared, diag, report)
-                                                   : same_topology_correspondence(s, sides, shared);
+                         : !s.markers.empty() || markerless(s, sides.source, sides.target)
+                             ? marker_correspondence(s, sides, shared, diag, report)
+                             : same_topology_correspondence(s, sides, shared);
   report.counts["pairs"] = c.pairs->size();
   return c;
 }
@@ -304,12 +296,21 @@ CorrespondenceStep marker_correspondence(const RetargetSettings& s, const Sides&
   CorrespondenceStep c;
   c.source_hash = hash_mesh(src.welded.mesh);
   c.target_hash = hash_mesh(tgt.welded.mesh);
-  report.inputs.push_back({"markers", s.markers, hash_file(s.markers)});
-  const std::vector<Marker> markers = resolve_markers(read_markers(s.markers), src.welded, tgt.welded);
+  // No markers (--markers auto, or none and different topologies): the
+  // closest-point fit alone, where the rest meshes overlap (docs/markers.md).
+  const bool no_markers = markerless(s, src, tgt);
+  std::vector<Marker> markers;
+  if (no_markers) {
+    require_overlap(s, src, tgt, report);
+  } else {
+    report.inputs.push_back({"markers", s.markers, hash_file(s.markers)});
+    markers = resolve_markers(read_markers(s.markers), src.welded, tgt.welded);
+  }
   CorrespondOptions co;
   if (s.threshold > 0) co.threshold = s.threshold;
   c.key = "markers:" + c.source_hash + c.target_hash + hash_markers(markers) + settings_key(co.threshold);
-  c.measured_rotation = marker_similarity(src.welded.mesh, tgt.welded.mesh, markers).rotation;
+  c.measured_rotation = no_markers ? Eigen::Matrix3d::Identity()
+                                   : marker_similarity(src.welded.mesh, tgt.welded.mesh, markers).rotation;
   bool computed_here = false;  // false: another job of this process made it (shared), or the cache had it
   const auto fit = shared.get<CorrespondResult>(c.key, [&]() -> std::shared_ptr<const CorrespondResult> {
     computed_here = true;
@@ -322,6 +323,7 @@ CorrespondenceStep marker_correspondence(const RetargetSettings& s, const Sides&
   report.counts["fit_max_distance"] = fr.max_distance;
   report.counts["flipped_triangles"] = fr.flipped_triangles;
   report.counts["correspondence_from_cache"] = fr.from_cache || !computed_here ? 1 : 0;
+  if (no_markers) require_markerless_fit(s, fr);
   check_fit(s, fr, diag);  // before any work or output
   if (!s.fitted.empty()) {
     std::error_code ec;
@@ -417,14 +419,16 @@ Folds transfer_frames(const DeformationTransfer& engine, const Sides& sides, Fra
 }
 
 void check_fit(const RetargetSettings& s, const CorrespondReport& fit, Diagnostics& diag) {
+  const std::string fit_name = s.markers.empty() || s.markers == kAutoMarkers
+                                   ? s.source + " -> " + s.target + " (no markers)" : s.markers;
   if (s.max_fit_distance >= 0 && fit.mean_distance > s.max_fit_distance)
-    throw QualityError(s.markers + ": the fit of the source onto the target is poor: mean distance " +
+    throw QualityError(fit_name + ": the fit of the source onto the target is poor: mean distance " +
                        format_fraction(fit.mean_distance) + " of the target's bbox diagonal, above " +
                        "--max-fit-distance " + format_fraction(s.max_fit_distance) +
                        " (good markers give about 0.0016); check that the markers pair the same body points, "
                        "in the same axes");
   if (fit.mean_distance > kWarnFitDistance)
-    diag.warn(s.markers + ": the fit of the source onto the target is poor (mean distance " +
+    diag.warn(fit_name + ": the fit of the source onto the target is poor (mean distance " +
               format_fraction(fit.mean_distance) + " of the target's bbox diagonal; good markers give "
               "about 0.0016): check that the markers pair the same body points, in the same axes");
 }
