@@ -102,22 +102,28 @@ MarkerFile parse_json(std::string_view text, const std::string& name) {
   return out;
 }
 
+// Calls f(line_number, line) for each line of text, numbered from 1, without
+// its newline (a last line without one too).
+template <class F>
+void for_each_line(std::string_view text, F&& f) {
+  int line_no = 0;
+  for (std::size_t pos = 0; pos < text.size();) {
+    std::size_t end = text.find('\n', pos);
+    if (end == std::string_view::npos) end = text.size();
+    f(++line_no, text.substr(pos, end - pos));
+    pos = end + 1;
+  }
+}
+
 // .cons: "N" then N lines "SRC, TGT" (comma and/or blanks between).
 MarkerFile parse_cons(std::string_view text, const std::string& name) {
   MarkerFile out;
   out.path = name;
-  std::size_t pos = 0;
-  int line_no = 0;
   long long expected = -1;
-  while (pos < text.size()) {
-    std::size_t end = text.find('\n', pos);
-    if (end == std::string_view::npos) end = text.size();
-    std::string_view line = text.substr(pos, end - pos);
-    pos = end + 1;
-    ++line_no;
+  for_each_line(text, [&](int line_no, std::string_view line) {
     while (!line.empty() && (line.back() == '\r' || line.back() == ' ' || line.back() == '\t')) line.remove_suffix(1);
     while (!line.empty() && (line.front() == ' ' || line.front() == '\t')) line.remove_prefix(1);
-    if (line.empty() || line.front() == '#') continue;
+    if (line.empty() || line.front() == '#') return;
     const std::string where = name + ":" + std::to_string(line_no);
     std::vector<long long> nums;
     const char* p = line.data();
@@ -136,11 +142,11 @@ MarkerFile parse_cons(std::string_view text, const std::string& name) {
       if (nums.size() != 1 || nums[0] < 0)
         throw InputError(where + ": the first line must be the marker count, got \"" + std::string(line) + "\"");
       expected = nums[0];
-      continue;
+      return;
     }
     if (nums.size() != 2) throw InputError(where + ": expected \"SRC, TGT\", got \"" + std::string(line) + "\"");
     out.markers.push_back(index_marker(where, nums[0], nums[1]));
-  }
+  });
   if (expected < 0) throw InputError(name + ": empty markers file");
   if (static_cast<long long>(out.markers.size()) != expected)
     throw InputError(name + ": the first line announces " + std::to_string(expected) + " markers, the file has " +
@@ -155,16 +161,9 @@ MarkerFile parse_cons(std::string_view text, const std::string& name) {
 MarkerFile parse_yaml(std::string_view text, const std::string& name) {
   MarkerFile out;
   out.path = name;
-  std::size_t pos = 0;
-  int line_no = 0;
   bool seen_key = false, seen_doc = false;
   std::size_t indent = std::string_view::npos;  // of the items
-  while (pos < text.size()) {
-    std::size_t end = text.find('\n', pos);
-    if (end == std::string_view::npos) end = text.size();
-    std::string_view line = text.substr(pos, end - pos);
-    pos = end + 1;
-    ++line_no;
+  for_each_line(text, [&](int line_no, std::string_view line) {
     const std::string where = name + ":" + std::to_string(line_no);
     if (line_no == 1 && line.size() >= 3 && line.substr(0, 3) == "\xEF\xBB\xBF") line.remove_prefix(3);
     if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
@@ -184,20 +183,20 @@ MarkerFile parse_yaml(std::string_view text, const std::string& name) {
       }
     }
     while (!line.empty() && line.back() == ' ') line.remove_suffix(1);
-    if (line.empty()) continue;
+    if (line.empty()) return;
     std::size_t lead = 0;
     while (lead < line.size() && line[lead] == ' ') ++lead;
     const std::string_view body = line.substr(lead);
     if (!seen_key) {
       if (lead == 0 && body == "---" && !seen_doc) {
         seen_doc = true;
-        continue;
+        return;
       }
       if (lead != 0 || body != "markers:")
         throw InputError(where + ": expected \"markers:\" (a YAML marker list is a \"markers:\" key followed by "
                                  "'- \"SRC:TGT\"' items), got \"" + std::string(line) + "\"");
       seen_key = true;
-      continue;
+      return;
     }
     if (body.size() < 2 || body[0] != '-' || body[1] != ' ')
       throw InputError(where + ": expected a list item '- \"SRC:TGT\"' under \"markers:\", got \"" +
@@ -226,7 +225,7 @@ MarkerFile parse_yaml(std::string_view text, const std::string& name) {
     }
     if (!ok) throw InputError(where + ": expected \"SRC:TGT\" with two 0-based vertex indices, got \"" + std::string(item) + "\"");
     out.markers.push_back(index_marker(where, v[0], v[1]));
-  }
+  });
   if (!seen_key) throw InputError(name + ": no \"markers:\" list");
   return out;
 }
