@@ -30,6 +30,19 @@ int gltf_component_type(ComponentType c) {
 namespace {
 std::size_t pad4(std::size_t n) { return (n + 3) & ~std::size_t(3); }
 
+// An accessor's description; its buffer view and bounds are set by the caller.
+tinygltf::Accessor new_accessor(int component_type, int type, std::size_t count, bool normalized) {
+  tinygltf::Accessor a;
+  a.componentType = component_type;
+  a.type = type;
+  a.count = count;
+  a.normalized = normalized;
+  a.byteOffset = 0;
+  a.bufferView = -1;
+  a.sparse.isSparse = false;
+  return a;
+}
+
 // JSON a sparse accessor costs beyond a dense one (its sparse object and one
 // more buffer view), so tiny accessors stay dense where that is smaller overall
 constexpr std::size_t kSparseJsonBytes = 160;
@@ -66,13 +79,7 @@ int BufferBuilder::add_view(const unsigned char* bytes, std::size_t n, int targe
 int BufferBuilder::add_accessor(const std::vector<unsigned char>& packed, std::size_t count, int component_type,
                                 int type, bool normalized, int target) {
   const std::size_t element = std::size_t(component_size(component_type)) * component_count(type);
-  tinygltf::Accessor a;
-  a.componentType = component_type;
-  a.type = type;
-  a.count = count;
-  a.normalized = normalized;
-  a.byteOffset = 0;
-  a.sparse.isSparse = false;
+  tinygltf::Accessor a = new_accessor(component_type, type, count, normalized);
   if (target == TINYGLTF_TARGET_ARRAY_BUFFER && element % 4 != 0) {
     const std::size_t stride = pad4(element);
     std::vector<unsigned char> strided(count * stride, 0);
@@ -204,14 +211,7 @@ DeltaResult BufferBuilder::add_delta(const Eigen::MatrixX3d& delta, const DeltaF
     if (nz) nonzero.push_back(i);
   }
 
-  tinygltf::Accessor a;
-  a.componentType = ct;
-  a.type = TINYGLTF_TYPE_VEC3;
-  a.count = n;
-  a.normalized = normalized;
-  a.byteOffset = 0;
-  a.bufferView = -1;
-  a.sparse.isSparse = false;
+  tinygltf::Accessor a = new_accessor(ct, TINYGLTF_TYPE_VEC3, n, normalized);
   if (format.min_max) {
     a.minValues.assign(3, 0.0);
     a.maxValues.assign(3, 0.0);
@@ -230,14 +230,7 @@ DeltaResult BufferBuilder::add_scalars(const std::vector<float>& values, bool al
   std::vector<std::size_t> nonzero;
   for (std::size_t i = 0; i < values.size(); ++i)
     if (values[i] != 0.0f) nonzero.push_back(i);
-  tinygltf::Accessor a;
-  a.componentType = TINYGLTF_COMPONENT_TYPE_FLOAT;
-  a.type = TINYGLTF_TYPE_SCALAR;
-  a.count = values.size();
-  a.normalized = false;
-  a.byteOffset = 0;
-  a.bufferView = -1;
-  a.sparse.isSparse = false;
+  tinygltf::Accessor a = new_accessor(TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, values.size(), false);
   return finish(a, reinterpret_cast<const unsigned char*>(values.data()), 4, nonzero, allow_sparse, 0);
 }
 
