@@ -11,10 +11,13 @@ cd "$here"
 [ -f build-fuzz/CMakeCache.txt ] || CC=clang CXX=clang++ cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=Release \
   "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -gline-tables-only" \
   -DDTX_FUZZ=ON -DDTX_BUILD_TESTS=OFF -DDTX_BUILD_BENCH=OFF >/dev/null
-cmake --build build-fuzz -j"$(nproc)" --target fuzz_gltf fuzz_glb fuzz_obj fuzz_off fuzz_ply fuzz_stl fuzz_markers fuzz_manifest fuzz_cache
+only="${FUZZ_ONLY:-gltf glb obj off ply stl markers manifest cache fbx}"
+targets=()
+for h in $only; do targets+=("fuzz_$h"); done
+cmake --build build-fuzz -j"$(nproc)" --target "${targets[@]}"
 data="$here/tests/data"
 seeds=build-fuzz/seeds
-mkdir -p "$seeds"/{gltf,glb,obj,off,ply,stl,markers,manifest,cache} build-fuzz/crashes
+mkdir -p "$seeds"/{gltf,glb,obj,off,ply,stl,markers,manifest,cache,fbx} build-fuzz/crashes
 cp -f samples/*.gltf "$seeds/gltf/" 2>/dev/null || true
 find "$data" -name '*.gltf' -size -400k -exec cp -f {} "$seeds/gltf/" \;
 find "$data" -name '*.glb' -size -400k -exec cp -f {} "$seeds/glb/" \;
@@ -33,6 +36,7 @@ printf '\0\0\0\0\0\0\0\0\0\0\0\0\0\0\200\77\0\0\0\0\0\0\0\0\0\0\0\0\0\0\200\77\0
 printf 'solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\nendsolid t\n' > "$seeds/stl/tri.stl"
 find "$data" \( -name '*.ply' -o -name '*.off' -o -name '*.stl' \) -size -400k 2>/dev/null | while read -r f; do
   cp -f "$f" "$seeds/${f##*.}/" 2>/dev/null || true; done
+find "$data" -path '*/fbx*/*' -name '*.fbx' -size -400k -exec cp -f {} "$seeds/fbx/" \;
 cp -f samples/markers.json "$seeds/markers/"
 [ -f "$data/sumner/horse-camel.cons" ] && cp -f "$data/sumner/horse-camel.cons" "$seeds/markers/"
 cp -f docs/examples/*.json "$seeds/manifest/" 2>/dev/null || true
@@ -43,8 +47,7 @@ if [ ! -f "$seeds/cache/samples.dtxcorr" ] && [ -x build/dtx ]; then
     -o "$seeds/cache/samples.dtxcorr" || true
 fi
 status=0
-declare -A smoke_runs=([gltf]=4000 [glb]=4000 [obj]=100000 [off]=50000 [ply]=50000 [stl]=50000 [markers]=100000 [manifest]=100000 [cache]=50000)
-only="${FUZZ_ONLY:-gltf glb obj off ply stl markers manifest cache}"
+declare -A smoke_runs=([gltf]=4000 [glb]=4000 [obj]=100000 [off]=50000 [ply]=50000 [stl]=50000 [markers]=100000 [manifest]=100000 [cache]=50000 [fbx]=50000)
 for h in $only; do
   if [ "$seconds" = smoke ]; then
     limit=(-seed=1 -runs="${smoke_runs[$h]}")
