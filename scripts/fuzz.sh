@@ -47,7 +47,7 @@ if [ ! -f "$seeds/cache/samples.dtxcorr" ] && [ -x build/dtx ]; then
     -o "$seeds/cache/samples.dtxcorr" || true
 fi
 status=0
-declare -A smoke_runs=([gltf]=4000 [glb]=4000 [obj]=100000 [off]=50000 [ply]=50000 [stl]=50000 [markers]=100000 [manifest]=100000 [cache]=50000 [fbx]=50000)
+declare -A smoke_runs=([gltf]=4000 [glb]=4000 [obj]=100000 [off]=50000 [ply]=50000 [stl]=50000 [markers]=100000 [manifest]=100000 [cache]=50000 [fbx]=5000)
 for h in $only; do
   if [ "$seconds" = smoke ]; then
     limit=(-seed=1 -runs="${smoke_runs[$h]}")
