@@ -13,6 +13,7 @@ namespace dtx::fbx {
 namespace {
 
 constexpr int kMaxDepth = 64;
+constexpr std::uint32_t kMaxValues = 1u << 27;  // values in one array (1 GiB as doubles)
 constexpr char kMagic[] = "Kaydara FBX Binary  ";
 
 template <class T>
@@ -260,22 +261,25 @@ std::vector<double> Tree::decode(const Property& p, const std::string& record) c
                       clen = load<std::uint32_t>(data_, p.at + 8);
   const std::size_t size = element_size(p.element);
   const std::string what = file_ + ": FBX record '" + record + "': array of " + std::to_string(count) + " values";
-  // zlib inflates at most ~1032:1, so a larger declared size is a lie (and no allocation for it)
-  if (count > std::numeric_limits<std::uint32_t>::max() / size ||
+  // Every size is checked before anything is allocated (found by fuzz_fbx: a
+  // 100 KB file declaring 3.9 GB of raw values). zlib inflates at most
+  // ~1032:1, so a larger declared size is a lie; and no FBX array dtx reads
+  // comes near kMaxValues.
+  if (encoding > 1) throw InputError(what + ": unknown encoding " + std::to_string(encoding));
+  if (count > kMaxValues || count > std::numeric_limits<std::uint32_t>::max() / size ||
       (encoding == 1 && std::uint64_t(count) * size > 1100 * std::uint64_t(clen) + 64))
     throw InputError(what + " in " + std::to_string(clen) + " bytes is too large");
+  if (encoding == 0 && clen != std::uint64_t(count) * size)
+    throw InputError(what + " has " + std::to_string(clen) + " bytes");
   std::string raw(std::size_t(count) * size, '\0');
   const char* src = data_.data() + p.at + 12;
   if (encoding == 0) {
-    if (clen != raw.size()) throw InputError(what + " has " + std::to_string(clen) + " bytes");
     std::memcpy(raw.data(), src, raw.size());
-  } else if (encoding == 1) {
+  } else {
     uLongf out = uLongf(raw.size());
     if (uncompress(reinterpret_cast<Bytef*>(raw.data()), &out, reinterpret_cast<const Bytef*>(src), uLong(clen)) != Z_OK ||
         out != raw.size())
       throw InputError(what + ": its zlib data does not inflate to that size");
-  } else {
-    throw InputError(what + ": unknown encoding " + std::to_string(encoding));
   }
   std::vector<double> v(count);
   for (std::size_t k = 0; k < count; ++k) {

@@ -2,6 +2,8 @@
 // same records and numbers for the same file; malformed records are input
 // errors naming the file and where.
 #include <catch2/catch.hpp>
+#include <sys/resource.h>
+#include <unistd.h>
 
 #include <cstring>
 #include <fstream>
@@ -133,4 +135,59 @@ TEST_CASE("fbx tree: ASCII forms: bare words, an empty first value, comments, re
   CHECK(t.numbers(*video->child("P")) == std::vector<double>{150.0, -3.0});
   REQUIRE(video->child("Empty"));
   CHECK(video->child("Empty")->props.empty());
+}
+
+TEST_CASE("fbx tree: an array's declared size is checked before anything is allocated (fuzz_fbx)", "[read][fbx]") {
+  // fuzz_fbx's finding: a 100 KB file whose array header declared 3.9 GB of
+  // raw values (an uncompressed or unknown encoding) made the decoder allocate
+  // them before it compared the size with the bytes present.
+  const std::string bin = slurp(std::string(DTX_TEST_DATA) + "/fbx/blender440_shape_weight_anim_7400_binary.fbx");
+  const dtx::fbx::Tree t(bin, "a.fbx");
+  std::size_t at = 0;
+  std::string record;
+  auto find = [&](auto&& self, const dtx::fbx::Node& n) -> void {
+    for (const auto& p : n.props)
+      if (p.type == 'A' && !at && p.element == 'd') at = p.at, record = n.name;
+    for (const auto& c : n.children) self(self, c);
+  };
+  find(find, t.root());
+  REQUIRE(at > 0);
+  // With the address space capped 512 MiB above what the process uses, an
+  // allocation of the declared size would throw std::bad_alloc, not InputError.
+  rlimit old{};
+  REQUIRE(getrlimit(RLIMIT_AS, &old) == 0);
+  long pages = 0;
+  std::ifstream("/proc/self/statm") >> pages;
+  rlimit capped = old;
+  capped.rlim_cur = rlim_t(pages) * rlim_t(sysconf(_SC_PAGESIZE)) + (rlim_t(1) << 29);
+  if (old.rlim_cur != RLIM_INFINITY && old.rlim_cur < capped.rlim_cur) capped.rlim_cur = old.rlim_cur;
+  auto decode_with = [&](std::uint32_t count, std::uint32_t encoding, const std::string& want) {
+    std::string bad = bin;
+    std::memcpy(bad.data() + at, &count, 4);
+    std::memcpy(bad.data() + at + 4, &encoding, 4);
+    const dtx::fbx::Tree tb(bad, "b.fbx");
+    bool thrown = false;
+    auto decode_all = [&](auto&& self, const dtx::fbx::Node& n) -> void {
+      if (n.name == record && !thrown) {
+        REQUIRE(setrlimit(RLIMIT_AS, &capped) == 0);
+        try {
+          tb.numbers(n);
+        } catch (const dtx::InputError& e) {
+          thrown = true;
+          CHECK_THAT(e.what(), Catch::Contains("b.fbx: FBX record '" + record + "': array of " +
+                                               std::to_string(count) + " values" + want));
+        } catch (...) {
+          setrlimit(RLIMIT_AS, &old);
+          throw;
+        }
+        REQUIRE(setrlimit(RLIMIT_AS, &old) == 0);
+      }
+      for (const auto& c : n.children) self(self, c);
+    };
+    decode_all(decode_all, tb.root());
+    CHECK(thrown);
+  };
+  decode_with(0x1fffffffu, 0, " in ");           // 4 GiB of doubles: more values than any array dtx reads
+  decode_with(0x07ffffffu, 0, " has ");          // 1 GiB declared, the bytes present are far fewer
+  decode_with(0x07ffffffu, 2, ": unknown encoding 2");
 }
