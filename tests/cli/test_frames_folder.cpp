@@ -1,19 +1,11 @@
 // Issue 13: --frames-obj into a folder that an earlier, longer run filled
 // leaves exactly this run's frames there, in the CLI and in a batch.
-#include <catch2/catch.hpp>
-
 #include <filesystem>
 #include <fstream>
 
-#include "common/run_command.h"
-
-namespace fs = std::filesystem;
-using dtx::test::dtx_exe;
-using dtx::test::quote;
-using dtx::test::run;
+#include "common/cli_test.h"
 
 namespace {
-const std::string kSamples = std::string(DTX_SOURCE_DIR) + "/samples/";
 
 int frame_files(const fs::path& d) {
   int n = 0;
