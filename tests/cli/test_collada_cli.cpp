@@ -2,25 +2,17 @@
 // shows the declared units and axis, `dtx convert` gives validator-clean GLBs,
 // three.js plays the converted skin as hand-computed skinning, and a .dae is a
 // retarget TARGET (same topology as the .dae source: no markers).
-#include <catch2/catch.hpp>
-
 #include <cmath>
+
 #include <Eigen/Geometry>
-#include <nlohmann/json.hpp>
 
+#include "common/cli_test.h"
 #include "dtx/mesh.h"
-
-#include "common/run_command.h"
 #include "write/js_tools.h"
-
-namespace fs = std::filesystem;
-using dtx::test::dtx_exe;
-using dtx::test::quote;
-using dtx::test::run;
 
 namespace {
 
-std::string dae(const std::string& name) { return std::string(DTX_TEST_DATA) + "/collada/" + name; }
+std::string dae(const std::string& name) { return kData + "/collada/" + name; }
 
 // skin_two_joints_cm_zup.dae's motion (its header comment), in metres, +Y up:
 // sum_j w_j * J_j(t) * IBM_j * BSM * v, (x, y, z) cm Z up -> (x, z, -y) / 100
