@@ -37,18 +37,7 @@ using dtx::Points;
 using dtx_bench::Decimated;
 using dtx_bench::decimate;
 
-// Farthest-point spread of `count` kept vertices (deterministic).
-std::vector<int> spread(const Points& V, int count) {
-  std::vector<int> picked{0};
-  Eigen::VectorXd d = (V.rowwise() - V.row(0)).rowwise().norm();
-  while (static_cast<int>(picked.size()) < count) {
-    Eigen::Index far;
-    d.maxCoeff(&far);
-    picked.push_back(static_cast<int>(far));
-    d = d.cwiseMin((V.rowwise() - V.row(far)).rowwise().norm());
-  }
-  return picked;
-}
+using dtx_bench::spread;
 
 struct Similarity {
   const char* name;

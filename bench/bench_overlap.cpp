@@ -92,18 +92,7 @@ struct Similarity {
   Points undo(const Points& X) const { return (((X.rowwise() - (centre + t)) * R) / scale).rowwise() + centre; }
 };
 
-// Farthest-point spread of `count` vertices (deterministic).
-std::vector<int> spread(const Points& V, int count) {
-  std::vector<int> picked{0};
-  Eigen::VectorXd d = (V.rowwise() - V.row(0)).rowwise().norm();
-  while (static_cast<int>(picked.size()) < count) {
-    Eigen::Index far;
-    d.maxCoeff(&far);
-    picked.push_back(static_cast<int>(far));
-    d = d.cwiseMin((V.rowwise() - V.row(far)).rowwise().norm());
-  }
-  return picked;
-}
+using dtx_bench::spread;
 
 struct Errors {
   double mean = 0, worst = 0;

@@ -127,4 +127,18 @@ inline Decimated remesh(const dtx::TriMesh& mesh, int vertices) {
   return d;
 }
 
+// Farthest-point spread of `count` vertices of V (deterministic, from vertex 0):
+// the marker vertices of the accuracy and overlap benchmarks.
+inline std::vector<int> spread(const dtx::Points& V, int count) {
+  std::vector<int> picked{0};
+  Eigen::VectorXd d = (V.rowwise() - V.row(0)).rowwise().norm();
+  while (static_cast<int>(picked.size()) < count) {
+    Eigen::Index far;
+    d.maxCoeff(&far);
+    picked.push_back(static_cast<int>(far));
+    d = d.cwiseMin((V.rowwise() - V.row(far)).rowwise().norm());
+  }
+  return picked;
+}
+
 }  // namespace dtx_bench
