@@ -110,6 +110,13 @@ void DeformationTransfer::Impl::select_pairs(const Correspondence& correspondenc
       if (energy_of[pr.target] >= 0 && source_ok[pr.source] == 1) pair_src[fill[energy_of[pr.target]]++] = pr.source;
   }
   stats.pairs_used = pair_start[ne];
+  used_source = pair_src;
+  std::sort(used_source.begin(), used_source.end());
+  used_source.erase(std::unique(used_source.begin(), used_source.end()), used_source.end());
+  // Measured on horse -> camel (13 pairs per source triangle): 4x less
+  // right-hand-side time; with one pair per triangle the per-pair form saves
+  // the extra buffer.
+  shared_source_frames = pair_src.size() > used_source.size() + used_source.size() / 4;
   if (ne == 0)
     throw CorrespondenceError("DeformationTransfer: no usable correspondence pair (" +
                               std::to_string(correspondence.size()) + " given; " +

@@ -102,12 +102,21 @@ void parallel_for(int count, int threads, Fn&& fn) {
 
 }  // namespace
 
-void DeformationTransfer::Impl::assemble_rhs(const Points& frame, RowPoints& X, RowPoints& acc, double* B,
-                                             Eigen::Index ldb, Eigen::MatrixX3d& piece_delta,
-                                             Eigen::Vector3d& global_delta) const {
+void DeformationTransfer::Impl::assemble_rhs(const Points& frame, RhsScratch& scratch, double* B, Eigen::Index ldb,
+                                             Eigen::MatrixX3d& piece_delta, Eigen::Vector3d& global_delta) const {
   const int ne = static_cast<int>(energy_tri.size());
+  RowPoints& X = scratch.X;
+  RowPoints& acc = scratch.acc;
   X = frame;
   acc.setZero(target_rest.rows(), 3);
+  auto source_delta = [&](int s) -> Eigen::Matrix3d {
+    return triangle_frame(X, source_F(s, 0), source_F(s, 1), source_F(s, 2)) - source_frame[s];
+  };
+  std::vector<Eigen::Matrix3d>& delta = scratch.source_delta;
+  if (shared_source_frames) {
+    delta.resize(source_frame.size());
+    for (const int s : used_source) delta[s] = source_delta(s);
+  }
   for (int e = 0; e < ne; ++e) {
     // Rows k_t D_t (S_t - I)' of the gradient of k_t |U_t' D_t - (S_t - I) P_t|^2,
     // with S_p - I = (V~ - V) V^-1 (eq. 3-4): exactly zero where the source
@@ -115,7 +124,10 @@ void DeformationTransfer::Impl::assemble_rhs(const Points& frame, RowPoints& X, 
     Eigen::Matrix3d R = Eigen::Matrix3d::Zero();
     for (int p = pair_start[e]; p < pair_start[e + 1]; ++p) {
       const int s = pair_src[p];
-      R.noalias() += pair_Q[p] * (triangle_frame(X, source_F(s, 0), source_F(s, 1), source_F(s, 2)) - source_frame[s]).transpose();
+      if (shared_source_frames)
+        R.noalias() += pair_Q[p] * delta[s].transpose();
+      else
+        R.noalias() += pair_Q[p] * source_delta(s).transpose();
     }
     const int t = energy_tri[e];
     for (int j = 0; j < 3; ++j) acc.row(target_F(t, j)) += R.row(j);
@@ -275,7 +287,7 @@ void DeformationTransfer::solve(const std::vector<Points>& source_frames, std::v
   Impl& w = *impl_;
   cholmod_common& cm = w.llt.cholmod();
   const int workers = std::min(threads, block);
-  std::vector<RowPoints> scratch_X(static_cast<std::size_t>(workers)), scratch_acc(static_cast<std::size_t>(workers));
+  std::vector<Impl::RhsScratch> scratch(static_cast<std::size_t>(workers));
   Eigen::MatrixXd B;
   for (int first = 0; first < total; first += block) {
     Diagnostics::check_interrupt();
@@ -288,8 +300,8 @@ void DeformationTransfer::solve(const std::vector<Points>& source_frames, std::v
     // reuses its own scratch buffers.
     parallel_for(workers, workers, [&](int k) {
       for (int j = k * count / workers; j < (k + 1) * count / workers; ++j) {
-        m.assemble_rhs(source_frames[first + j], scratch_X[k], scratch_acc[k], B.data() + 3 * j * B.rows(), B.rows(),
-                       piece_delta[j], global_delta[j]);
+        m.assemble_rhs(source_frames[first + j], scratch[k], B.data() + 3 * j * B.rows(), B.rows(), piece_delta[j],
+                       global_delta[j]);
       }
     });
     auto t1 = Clock::now();
@@ -319,7 +331,7 @@ void DeformationTransfer::solve(const std::vector<Points>& source_frames, std::v
     parallel_for(workers, workers, [&](int k) {
       for (int j = k * count / workers; j < (k + 1) * count / workers; ++j)
         m.finish(source_frames[first + j], X ? X + 3 * j * ldx : nullptr, ldx, piece_delta[j], global_delta[j],
-                 scratch_acc[k], out[first + j]);
+                 scratch[k].acc, out[first + j]);
     });
     for (int j = 0; j < count; ++j)
       if (!out[first + j].allFinite())

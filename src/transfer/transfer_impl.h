@@ -102,6 +102,12 @@ struct DeformationTransfer::Impl {
   Eigen::Matrix3d gradient_rotation = Eigen::Matrix3d::Identity();
   bool rotate_gradients = false;
   std::vector<Eigen::Matrix3d> pair_Q;     // D_t R V_s^-T: the pair's right-hand side is Q (V~ - V)'
+  // Distinct source triangles of the pairs. When the fit pairs one source
+  // triangle with several target triangles (horse -> camel: 225 k pairs of
+  // 17 k source triangles), each frame's V~ - V is computed once per source
+  // triangle, not once per pair.
+  std::vector<int> used_source;
+  bool shared_source_frames = false;
   struct SourceWeight {
     int vertex, piece;
     double weight;  // pairs of the piece whose source triangle has this vertex, / 3
@@ -160,7 +166,12 @@ struct DeformationTransfer::Impl {
   //! CHOLMOD factorization of K_ff.
   void factor(const SpMat& K_ff);
 
-  void assemble_rhs(const Points& frame, RowPoints& X, RowPoints& acc, double* B, Eigen::Index ldb,
+  //! Per-worker buffers of assemble_rhs, reused from frame to frame.
+  struct RhsScratch {
+    RowPoints X, acc;
+    std::vector<Eigen::Matrix3d> source_delta;  // V~ - V per source triangle (shared_source_frames)
+  };
+  void assemble_rhs(const Points& frame, RhsScratch& scratch, double* B, Eigen::Index ldb,
                     Eigen::MatrixX3d& piece_delta, Eigen::Vector3d& global_delta) const;
   void finish(const Points& frame, const double* X, Eigen::Index ldx, const Eigen::MatrixX3d& piece_delta,
               const Eigen::Vector3d& global_delta, RowPoints& U, Points& out) const;
