@@ -11,6 +11,11 @@ set(DTX_TEST_COMMON_DEFS
     DTX_BINARY_DIR="${PROJECT_BINARY_DIR}"
     DTX_EXE="${PROJECT_BINARY_DIR}/dtx")
 add_test(NAME "tests: data carried in the repository" COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_data.sh ${PROJECT_SOURCE_DIR})
+# Blender's glTF importer replays long-clip outputs (skips, saying so, without Blender).
+add_test(NAME "blender: long-clip outputs replay in Blender within the reported error"
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/blender/replay_test.sh ${PROJECT_BINARY_DIR}/dtx ${PROJECT_SOURCE_DIR})
+set_tests_properties("blender: long-clip outputs replay in Blender within the reported error"
+                     PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
 
 # One test executable per stage folder: tests/<stage>/*.cpp -> test_<stage>.
 foreach(stage core read prepare sample transfer correspond write cli preview batch)
