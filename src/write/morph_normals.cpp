@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <map>
 #include <numeric>
 
 #include <Eigen/LU>
@@ -49,21 +50,25 @@ Eigen::Matrix3d polar_rotation(const Eigen::Matrix3d& M) {
   const double n = M.norm();
   const double det = M.determinant();
   if (n > 0 && det > 1e-9 * n * n * n) {
-    Eigen::Matrix3d X = M / n;
+    // Starting from det X = 1 (the first step's determinant scaling) makes
+    // the near-rigid matrices of a deformation converge in a few unscaled
+    // steps: the scaling's cube root is taken again only while X is far from
+    // orthogonal. Convergence is quadratic, so a step changing X by < 1e-8
+    // leaves it orthogonal to rounding.
+    Eigen::Matrix3d X = M / std::cbrt(det);
     double change = 1;
     for (int it = 0; it < 30; ++it) {
-      // near convergence the scaling is 1 to rounding: skip its cube root
       // X^-T = cofactor(X) / det(X)
       Eigen::Matrix3d cof;
       cof.col(0) = X.col(1).cross(X.col(2));
       cof.col(1) = X.col(2).cross(X.col(0));
       cof.col(2) = X.col(0).cross(X.col(1));
       const double d = X.col(0).dot(cof.col(0));
-      const double g = change < 1e-3 ? 1.0 : std::cbrt(1.0 / std::abs(d));
+      const double g = change < 0.1 || it == 0 ? 1.0 : std::cbrt(1.0 / std::abs(d));
       const Eigen::Matrix3d Y = 0.5 * (g * X + cof / (d * g));
       change = (Y - X).cwiseAbs().maxCoeff();
       X = Y;
-      if (change < 1e-14) break;
+      if (change < 1e-8) break;
     }
     return X;
   }
@@ -96,8 +101,12 @@ NormalRotator::NormalRotator(const TriMesh& rest, const Eigen::MatrixX3d& normal
   }
 
   const double flat_cos = std::cos(2.0 * M_PI / 180.0), crease_cos = std::cos(60.0 * M_PI / 180.0);
-  start_.assign(nv + 1, 0);
-  rest_sum_.setZero(nv, 3);
+  // Vertices with the same set (the copies of a smooth vertex split at a UV
+  // seam) share one rotation: sets are stored once.
+  std::map<std::vector<int>, int> set_id;
+  start_.assign(1, 0);
+  set_of_.assign(nv, -1);
+  std::vector<Eigen::Vector3d> rest_sums;
   for (int v = 0; v < nv; ++v) {
     const Eigen::Vector3d n = normals.row(v);
     auto unit_dot = [&](int f) {
@@ -114,10 +123,19 @@ NormalRotator::NormalRotator(const TriMesh& rest, const Eigen::MatrixX3d& normal
           if (unit_dot(f) >= crease_cos) set.push_back(f);
     }
     if (set.empty()) set = around[weld[v]];
-    for (int f : set) rest_sum_.row(v) += area.row(f);
+    if (set.empty()) continue;  // no triangle: the identity
+    std::sort(set.begin(), set.end());
+    const auto [it, added] = set_id.emplace(set, int(rest_sums.size()));
+    set_of_[v] = it->second;
+    if (!added) continue;
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    for (int f : set) sum += area.row(f).transpose();
+    rest_sums.push_back(sum);
     faces_.insert(faces_.end(), set.begin(), set.end());
-    start_[v + 1] = int(faces_.size());
+    start_.push_back(int(faces_.size()));
   }
+  rest_sum_.resize(Eigen::Index(rest_sums.size()), 3);
+  for (std::size_t k = 0; k < rest_sums.size(); ++k) rest_sum_.row(Eigen::Index(k)) = rest_sums[k].transpose();
 }
 
 std::vector<Eigen::Quaterniond> NormalRotator::rotations(const Points& deformed) const {
@@ -126,7 +144,7 @@ std::vector<Eigen::Quaterniond> NormalRotator::rotations(const Points& deformed)
   // rigid motions), then corrected by the smallest rotation that takes the
   // rotated rest area-weighted normal onto the deformed one (flat shading
   // stays flat).
-  const int nf = int(F_.rows()), nv = int(rest_sum_.rows());
+  const int nf = int(F_.rows()), nv = int(set_of_.size()), sets = int(rest_sum_.rows());
   // per-frame scratch kept between calls (a frame of a 44k-triangle mesh is
   // 4 MB: freshly mapped every frame, its page faults cost more than the work)
   thread_local Eigen::MatrixX3d area;
@@ -138,21 +156,24 @@ std::vector<Eigen::Quaterniond> NormalRotator::rotations(const Points& deformed)
     area.row(f) = D.col(0).cross(D.col(1)).transpose();
     cov[f] = D * rest_frames_[f].transpose();
   }
-  std::vector<Eigen::Quaterniond> out(nv, Eigen::Quaterniond::Identity());
-  for (int v = 0; v < nv; ++v) {
-    if (start_[v] == start_[v + 1]) continue;
+  thread_local std::vector<Eigen::Quaterniond> of_set;
+  of_set.resize(std::size_t(sets));
+  for (int k = 0; k < sets; ++k) {
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
     Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
-    for (int k = start_[v]; k < start_[v + 1]; ++k) {
-      sum += area.row(faces_[k]).transpose();
-      M += cov[faces_[k]];
+    for (int i = start_[k]; i < start_[k + 1]; ++i) {
+      sum += area.row(faces_[i]).transpose();
+      M += cov[faces_[i]];
     }
-    const Eigen::Vector3d r = rest_sum_.row(v).transpose();
+    const Eigen::Vector3d r = rest_sum_.row(k).transpose();
     Eigen::Quaterniond R(polar_rotation(M));
     if (r.squaredNorm() > 0 && sum.squaredNorm() > 0)
       R = Eigen::Quaterniond::FromTwoVectors(R * r, sum) * R;
-    out[v] = R.normalized();
+    of_set[k] = R.normalized();
   }
+  std::vector<Eigen::Quaterniond> out(nv, Eigen::Quaterniond::Identity());
+  for (int v = 0; v < nv; ++v)
+    if (set_of_[v] >= 0) out[v] = of_set[set_of_[v]];
   return out;
 }
 

@@ -33,8 +33,9 @@ class NormalRotator {
 
  private:
   Triangles F_;  // welded
-  std::vector<int> start_, faces_;  // per vertex: faces_[start_[v] .. start_[v+1])
-  Eigen::MatrixX3d rest_sum_;       // per vertex: area-weighted rest normal of its set
+  std::vector<int> set_of_;         // per vertex: its set of triangles, -1 if none (identity)
+  std::vector<int> start_, faces_;  // per set: faces_[start_[k] .. start_[k+1])
+  Eigen::MatrixX3d rest_sum_;       // per set: area-weighted rest normal
   std::vector<Eigen::Matrix3d> rest_frames_;  // per welded triangle: two edges and a scaled normal
 };
 
