@@ -70,6 +70,16 @@ std::vector<Marker> resolve_pins(const MarkerFile& pins, const WeldedMesh& sourc
 //! Content hash of resolved markers (order-independent).
 std::string hash_markers(const std::vector<Marker>& markers);
 
+//! The markers with every position end replaced by a vertex index in the
+//! mesh's own (original, unwelded) vertex order: the first original vertex
+//! of the nearest welded vertex, so resolving the result gives the same
+//! solver vertices as resolving the input. Index ends and names are kept.
+//! \param snapped when given, the largest distance a position moved, as a
+//!        fraction of that mesh's bounding-box diagonal
+//! \throw CorrespondenceError naming the file and marker: an index out of range
+MarkerFile markers_to_indices(const MarkerFile& markers, const WeldedMesh& source, const WeldedMesh& target,
+                              double* snapped = nullptr);
+
 //! Markers as `.cons` text (count line, then `SRC, TGT` lines).
 //! \throw UsageError naming `name` when a marker end is a position (`.cons`
 //!        holds vertex indices only)

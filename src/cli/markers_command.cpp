@@ -134,30 +134,42 @@ MarkersCommand::MarkersCommand(CLI::App& app) {
   auto_->add_flag("--force", force_, "allow an output that is an input");
 
   convert_ = markers_->add_subcommand("convert", "convert a markers file (JSON, .cons, YAML) to .cons or JSON")
-                 ->footer("Example:\n  dtx markers convert markers.yaml -o markers.cons");
+                 ->footer("Example:\n  dtx markers convert markers.yaml -o markers.cons\n"
+                          "  dtx markers convert edited.json -o markers.cons --source horse.obj --target camel.obj");
   convert_->add_option("IN", input_, "markers file (JSON, .cons or YAML)")->required();
   convert_->add_option("-o,--output", output_, "OUT.cons or OUT.json")->required();
+  convert_->add_option("--source", source_, "source mesh: position markers become its nearest vertex indices");
+  convert_->add_option("--target", target_, "target mesh: position markers become its nearest vertex indices");
+  convert_->add_option("--source-node", source_nodes_, "source node(s)");
+  convert_->add_option("--target-node", target_nodes_, "target node(s)");
   convert_->add_flag("--force", force_, "allow the output to be the input");
 }
 
 int MarkersCommand::run(Diagnostics& diag) const {
   if (check_->parsed()) return run_check(diag);
   if (auto_->parsed()) return run_auto(diag);
-  return run_convert();
+  return run_convert(diag);
 }
 
-int MarkersCommand::run_convert() const {
-  for (const std::string* p : {&input_, &output_}) check_path_characters(*p, "markers convert");
+int MarkersCommand::run_convert(Diagnostics& diag) const {
+  for (const std::string* p : {&input_, &output_, &source_, &target_}) check_path_characters(*p, "markers convert");
+  if (source_.empty() != target_.empty())
+    throw UsageError("markers convert: --source and --target go together (the meshes the markers pair)");
   std::string ext = output_.substr(output_.find_last_of('.') == std::string::npos ? output_.size() : output_.find_last_of('.'));
   for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   if (ext != ".cons" && ext != ".json")
     throw UsageError("-o " + output_ + ": the output must end in .cons or .json");
-  if (!force_) check_outputs({{"input", input_}}, {{"-o", output_}});
+  if (!force_) check_outputs({{"input", input_}, {"--source", source_}, {"--target", target_}}, {{"-o", output_}});
   check_writable(output_);
-  const MarkerFile m = read_markers(input_);
+  MarkerFile m = read_markers(input_);
+  double snapped = -1;
+  if (!source_.empty())  // every end becomes a vertex index of the meshes as dtx reads them
+    m = markers_to_indices(m, load(source_, source_nodes_, diag), load(target_, target_nodes_, diag), &snapped);
   const std::string text = ext == ".cons" ? format_cons(m, input_) : format_markers_json(m);
   write_file_atomic(output_, text);
-  std::cout << m.markers.size() << " markers written to " << output_ << "\n";
+  std::cout << m.markers.size() << " markers written to " << output_;
+  if (snapped >= 0) std::cout << " (positions snapped to the nearest vertex, by at most " << snapped << " of the bbox diagonal)";
+  std::cout << "\n";
   return 0;
 }
 

@@ -23,7 +23,7 @@ class MarkersCommand {
 
  private:
   int run_check(Diagnostics& diag) const;
-  int run_convert() const;
+  int run_convert(Diagnostics& diag) const;
   int run_auto(Diagnostics& diag) const;
   CLI::App* markers_ = nullptr;
   CLI::App* check_ = nullptr;

@@ -332,6 +332,29 @@ std::vector<Marker> resolve_markers(const MarkerFile& file, const WeldedMesh& so
   return out;
 }
 
+MarkerFile markers_to_indices(const MarkerFile& file, const WeldedMesh& source, const WeldedMesh& target,
+                              double* snapped) {
+  const std::string& name = file.path.empty() ? std::string("markers") : file.path;
+  MarkerFile out = file;
+  double worst = 0;
+  auto to_index = [&](MarkerPoint& p, const WeldedMesh& mesh, const std::string& where, const char* side) {
+    const int welded = resolve_point(p, mesh, where, side);
+    if (p.vertex >= 0) return;
+    const double diagonal = (mesh.mesh.V.colwise().maxCoeff() - mesh.mesh.V.colwise().minCoeff()).norm();
+    const double moved = (mesh.mesh.V.row(welded).transpose() - p.position).norm();
+    worst = std::max(worst, diagonal > 0 ? moved / diagonal : 0.0);
+    p.vertex = mesh.to_original.empty() ? welded : mesh.to_original[std::size_t(welded)];
+  };
+  for (std::size_t i = 0; i < out.markers.size(); ++i) {
+    MarkerSpec& m = out.markers[i];
+    const std::string where = name + ": " + label(m, i);
+    to_index(m.source, source, where, "source");
+    to_index(m.target, target, where, "target");
+  }
+  if (snapped) *snapped = worst;
+  return out;
+}
+
 std::vector<Marker> resolve_pins(const MarkerFile& file, const WeldedMesh& source, const WeldedMesh& target) {
   const std::string& name = file.path.empty() ? std::string("pins") : file.path;
   std::vector<Marker> out;
@@ -369,7 +392,8 @@ std::string format_cons(const MarkerFile& file, const std::string& name) {
     const MarkerSpec& m = file.markers[i];
     if (m.source.vertex < 0 || m.target.vertex < 0)
       throw UsageError(name + ": " + label(m, i) + " has a position " + (m.source.vertex < 0 ? "source" : "target") +
-                       "; .cons holds vertex indices only (write JSON, which keeps positions)");
+                       "; .cons holds vertex indices only (write JSON, which keeps positions, or give "
+                       "--source and --target to snap positions to vertex indices)");
     out += std::to_string(m.source.vertex) + ", " + std::to_string(m.target.vertex) + "\n";
   }
   return out;

@@ -4,6 +4,10 @@
 #include <sstream>
 
 #include "common/cli_test.h"
+#include "dtx/diagnostics.h"
+#include "dtx/markers.h"
+#include "dtx/prepare.h"
+#include "dtx/read.h"
 
 namespace {
 const std::string kSumner = std::string(DTX_TEST_DATA) + "/sumner/";
@@ -120,4 +124,45 @@ TEST_CASE("markers convert: YAML to .cons and JSON, refusals leave no output") {
                        quote((dir / "q.json").string()));
   CHECK(bad.code == 3);
   CHECK_FALSE(fs::exists(dir / "q.json"));
+}
+
+TEST_CASE("markers convert: position markers to .cons through the meshes give the same solver vertices",
+          "[sumner]") {
+  const fs::path dir = dtx::test::fresh_dir("markers-convert-positions");
+  dtx::Diagnostics diag;
+  const dtx::WeldedMesh horse = dtx::weld(dtx::read_mesh(kSumner + "horse-reference.obj", diag));
+  const dtx::WeldedMesh camel = dtx::weld(dtx::read_mesh(kSumner + "camel-reference.obj", diag));
+  // Sumner's markers as positions, each moved off its vertex by a small offset
+  // (a click on the surface near the vertex, as the editor saves them)
+  const dtx::MarkerFile cons = dtx::read_markers(kSumner + "horse-camel.cons");
+  json doc = {{"format", "dtx-markers"}, {"version", 1}, {"markers", json::array()}};
+  auto at = [](const dtx::WeldedMesh& m, int original) {
+    const Eigen::Vector3d p = m.mesh.V.row(m.to_welded[std::size_t(original)]).transpose();
+    return json::array({p.x() + 1e-5, p.y() - 1e-5, p.z()});
+  };
+  for (const dtx::MarkerSpec& m : cons.markers)
+    doc["markers"].push_back({{"source", at(horse, m.source.vertex)}, {"target", at(camel, m.target.vertex)}});
+  write(dir / "positions.json", doc.dump());
+  const std::string meshes =
+      " --source " + quote(kSumner + "horse-reference.obj") + " --target " + quote(kSumner + "camel-reference.obj");
+
+  // without the meshes: refused, pointing to --source/--target, nothing written
+  const auto refused = run(dtx_exe() + " markers convert " + quote((dir / "positions.json").string()) + " -o " +
+                           quote((dir / "out.cons").string()));
+  CHECK(refused.code == 2);
+  CHECK_THAT(refused.err, Contains("positions.json") && Contains("--source and --target"));
+  CHECK_FALSE(fs::exists(dir / "out.cons"));
+  CHECK(run(dtx_exe() + " markers convert " + quote((dir / "positions.json").string()) + " -o " +
+            quote((dir / "out.cons").string()) + " --source " + quote(kSumner + "horse-reference.obj"))
+            .code == 2);
+
+  const auto c = run(dtx_exe() + " markers convert " + quote((dir / "positions.json").string()) + " -o " +
+                     quote((dir / "out.cons").string()) + meshes);
+  INFO(c.err);
+  REQUIRE(c.code == 0);
+  CHECK_THAT(c.out, Contains("107 markers written") && Contains("snapped"));
+  const dtx::MarkerFile back = dtx::read_markers((dir / "out.cons").string());
+  REQUIRE(back.markers.size() == cons.markers.size());
+  CHECK(dtx::resolve_markers(back, horse, camel) == dtx::resolve_markers(cons, horse, camel));
+  for (const dtx::MarkerSpec& m : back.markers) CHECK((m.source.vertex >= 0 && m.target.vertex >= 0));
 }
