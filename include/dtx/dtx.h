@@ -13,6 +13,7 @@
 #include "dtx/error.h"
 #include "dtx/hash.h"
 #include "dtx/mesh.h"
+#include "dtx/parallel.h"
 #include "dtx/path_safety.h"
 #include "dtx/union_find.h"
 #include "dtx/version.h"

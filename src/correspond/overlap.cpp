@@ -6,6 +6,7 @@
 #include "triangle_search.h"
 #include "dtx/correspond.h"
 #include "dtx/error.h"
+#include "dtx/parallel.h"
 
 namespace dtx {
 

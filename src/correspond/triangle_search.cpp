@@ -200,33 +200,4 @@ SurfaceLocator::Hit SurfaceLocator::closest_facing(const Eigen::Vector3d& p, con
   return closest_if(p, [&](int f) { return N_.row(f).dot(normal) > 0; }, hint);
 }
 
-void parallel_for(int n, int threads, const std::function<void(int, int)>& body) {
-  threads = std::max(1, std::min(threads, n / 256 + 1));
-  if (threads == 1) {
-    body(0, n);
-    return;
-  }
-  std::vector<std::thread> pool;
-  std::vector<std::exception_ptr> errors(threads);
-  const int chunk = (n + threads - 1) / threads;
-  for (int t = 1; t < threads; ++t) {
-    const int b = std::min(n, t * chunk), e = std::min(n, (t + 1) * chunk);
-    pool.emplace_back([&body, &errors, t, b, e] {
-      try {
-        body(b, e);
-      } catch (...) {
-        errors[t] = std::current_exception();
-      }
-    });
-  }
-  try {
-    body(0, std::min(n, chunk));
-  } catch (...) {
-    errors[0] = std::current_exception();
-  }
-  for (auto& th : pool) th.join();
-  for (auto& e : errors)
-    if (e) std::rethrow_exception(e);
-}
-
 }  // namespace dtx::detail

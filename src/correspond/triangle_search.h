@@ -92,7 +92,5 @@ class SurfaceLocator {
   std::vector<std::unique_ptr<Bucket>> buckets_;
 };
 
-//! Runs body(begin, end) over [0, n) split in chunks on `threads` threads.
-void parallel_for(int n, int threads, const std::function<void(int, int)>& body);
 
 }  // namespace dtx::detail

@@ -3,7 +3,6 @@
 #include <dlfcn.h>
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <exception>
@@ -18,6 +17,7 @@
 #include <Eigen/Sparse>
 
 #include "dtx/error.h"
+#include "dtx/parallel.h"
 #include "transfer_impl.h"
 
 namespace dtx {
@@ -73,32 +73,6 @@ void check_mesh(const TriMesh& mesh, const char* which) {
 }
 
 
-template <typename Fn>
-void parallel_for(int count, int threads, Fn&& fn) {
-  threads = std::max(1, std::min(threads, count));
-  if (threads == 1) {
-    for (int i = 0; i < count; ++i) fn(i);
-    return;
-  }
-  std::atomic<int> next{0};
-  std::exception_ptr error;
-  std::mutex error_mutex;
-  std::vector<std::thread> pool;
-  pool.reserve(static_cast<std::size_t>(threads));
-  for (int w = 0; w < threads; ++w)
-    pool.emplace_back([&] {
-      for (int i; (i = next.fetch_add(1)) < count;) {
-        try {
-          fn(i);
-        } catch (...) {
-          std::lock_guard lock(error_mutex);
-          if (!error) error = std::current_exception();
-        }
-      }
-    });
-  for (auto& t : pool) t.join();
-  if (error) std::rethrow_exception(error);
-}
 
 }  // namespace
 
@@ -276,8 +250,7 @@ void DeformationTransfer::solve(const std::vector<Points>& source_frames, std::v
   std::lock_guard lock(impl_->solve_mutex);
   const BlasThreads blas(m.options.solve_blas_threads);
   const int total = static_cast<int>(source_frames.size());
-  const int threads = m.options.threads > 0 ? m.options.threads
-                                            : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int threads = detail::default_threads(m.options.threads);
   const Eigen::Index nf = m.stats.unknowns;
   // B, CHOLMOD's solution and its workspace each take this much per frame.
   const std::size_t frame_bytes = std::max<std::size_t>(1, std::size_t(nf) * 3 * sizeof(double));
@@ -298,7 +271,7 @@ void DeformationTransfer::solve(const std::vector<Points>& source_frames, std::v
     std::vector<Eigen::Vector3d> global_delta(static_cast<std::size_t>(count));
     // Frames are spread over the workers in contiguous runs; each worker
     // reuses its own scratch buffers.
-    parallel_for(workers, workers, [&](int k) {
+    detail::parallel_for_each(workers, workers, [&](int k) {
       for (int j = k * count / workers; j < (k + 1) * count / workers; ++j) {
         m.assemble_rhs(source_frames[first + j], scratch[k], B.data() + 3 * j * B.rows(), B.rows(), piece_delta[j],
                        global_delta[j]);
@@ -328,7 +301,7 @@ void DeformationTransfer::solve(const std::vector<Points>& source_frames, std::v
     }
     auto t2 = Clock::now();
     w.stats.backsub_seconds += std::chrono::duration<double>(t2 - t1).count();
-    parallel_for(workers, workers, [&](int k) {
+    detail::parallel_for_each(workers, workers, [&](int k) {
       for (int j = k * count / workers; j < (k + 1) * count / workers; ++j)
         m.finish(source_frames[first + j], X ? X + 3 * j * ldx : nullptr, ldx, piece_delta[j], global_delta[j],
                  scratch[k].acc, out[first + j]);

@@ -80,14 +80,6 @@ TEST_CASE("PointTree radius and nearest queries", "[correspond][search]") {
   CHECK(tree.nearest(q) == best);
 }
 
-TEST_CASE("parallel_for covers the range once", "[correspond][search]") {
-  std::vector<int> hits(10007, 0);
-  detail::parallel_for(10007, 2, [&](int b, int e) {
-    for (int i = b; i < e; ++i) ++hits[i];
-  });
-  CHECK(std::all_of(hits.begin(), hits.end(), [](int h) { return h == 1; }));
-}
-
 TEST_CASE("SurfaceLocator: a hint never changes the answer", "[correspond][search]") {
   const TriMesh m = test::icosphere(3);
   const detail::SurfaceLocator loc(m);
