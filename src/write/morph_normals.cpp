@@ -9,8 +9,6 @@
 #include <Eigen/LU>
 #include <Eigen/SVD>
 
-#include "dtx/parallel.h"
-
 
 namespace dtx {
 
@@ -149,43 +147,31 @@ std::vector<Eigen::Quaterniond> NormalRotator::rotations(const Points& deformed)
   const int nf = int(F_.rows()), nv = int(set_of_.size()), sets = int(rest_sum_.rows());
   // per-frame scratch kept between calls (a frame of a 44k-triangle mesh is
   // 4 MB: freshly mapped every frame, its page faults cost more than the work)
-  // (referenced through locals: a lambda naming a thread_local would reach
-  // each worker thread's own, empty, copy)
-  thread_local Eigen::MatrixX3d area_scratch;
-  thread_local std::vector<Eigen::Matrix3d> cov_scratch;
-  thread_local std::vector<Eigen::Quaterniond> set_scratch;
-  Eigen::MatrixX3d& area = area_scratch;
-  std::vector<Eigen::Matrix3d>& cov = cov_scratch;
-  std::vector<Eigen::Quaterniond>& of_set = set_scratch;
+  // (one set per thread: the writer rotates several frames at once)
+  thread_local Eigen::MatrixX3d area;
+  thread_local std::vector<Eigen::Matrix3d> cov;
+  thread_local std::vector<Eigen::Quaterniond> of_set;
   area.resize(nf, 3);
   cov.resize(std::size_t(nf));
-  // Both loops on all cores: this is most of a long clip's write time
-  // (camel, one target per frame: 10 ms of 16 ms a frame on one core).
-  const int threads = detail::default_threads(0);
-  constexpr int kGrain = 4096;  // starting a thread costs about what this loop spends on a few thousand triangles
-  detail::parallel_for(nf, threads, [&](int begin, int end) {
-    for (int f = begin; f < end; ++f) {
-      const Eigen::Matrix3d D = triangle_frame(deformed, F_, f);
-      area.row(f) = D.col(0).cross(D.col(1)).transpose();
-      cov[f] = D * rest_frames_[f].transpose();
-    }
-  }, kGrain);
+  for (int f = 0; f < nf; ++f) {
+    const Eigen::Matrix3d D = triangle_frame(deformed, F_, f);
+    area.row(f) = D.col(0).cross(D.col(1)).transpose();
+    cov[f] = D * rest_frames_[f].transpose();
+  }
   of_set.resize(std::size_t(sets));
-  detail::parallel_for(sets, threads, [&](int begin, int end) {
-    for (int k = begin; k < end; ++k) {
-      Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-      Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
-      for (int i = start_[k]; i < start_[k + 1]; ++i) {
-        sum += area.row(faces_[i]).transpose();
-        M += cov[faces_[i]];
-      }
-      const Eigen::Vector3d r = rest_sum_.row(k).transpose();
-      Eigen::Quaterniond R(polar_rotation(M));
-      if (r.squaredNorm() > 0 && sum.squaredNorm() > 0)
-        R = Eigen::Quaterniond::FromTwoVectors(R * r, sum) * R;
-      of_set[k] = R.normalized();
+  for (int k = 0; k < sets; ++k) {
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
+    for (int i = start_[k]; i < start_[k + 1]; ++i) {
+      sum += area.row(faces_[i]).transpose();
+      M += cov[faces_[i]];
     }
-  }, kGrain / 2);
+    const Eigen::Vector3d r = rest_sum_.row(k).transpose();
+    Eigen::Quaterniond R(polar_rotation(M));
+    if (r.squaredNorm() > 0 && sum.squaredNorm() > 0)
+      R = Eigen::Quaterniond::FromTwoVectors(R * r, sum) * R;
+    of_set[k] = R.normalized();
+  }
   std::vector<Eigen::Quaterniond> out(nv, Eigen::Quaterniond::Identity());
   for (int v = 0; v < nv; ++v)
     if (set_of_[v] >= 0) out[v] = of_set[set_of_[v]];
