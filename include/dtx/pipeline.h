@@ -35,6 +35,8 @@ enum class BasisWeights {
 //! target per frame (docs/transfer.md, "Long clips: the default basis").
 inline constexpr long kBasisFrames = 64;
 inline constexpr double kDefaultBasisError = 1e-4;
+//! Frames a block of the streamed pipeline holds (RetargetSettings::block_frames).
+inline constexpr int kDefaultBlockFrames = 128;
 
 //! Options of one retarget job, named as the `dtx retarget` flags are (the
 //! batch manifest uses the same names without the leading dashes). Each
@@ -70,6 +72,11 @@ struct RetargetSettings {
   double max_fit_distance = -1;
   //! Quality gate: fail when a transferred frame folds more target triangles than this; < 0 = no limit.
   int max_folds = -1;
+  //! Frames sampled, transferred and spilled a block at a time (the memory of
+  //! one block, whatever the clip's length); 0 = kDefaultBlockFrames; rounded
+  //! up to a multiple of DeformationTransfer::block_frames(), so the output
+  //! does not depend on it.
+  int block_frames = 0;
   bool force = false;                      //!< allow outputs that are inputs or other outputs
   double max_memory = 0;                   //!< bytes the decoded work may take; 0 = kDefaultMaxMemory
 };

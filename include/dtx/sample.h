@@ -4,6 +4,7 @@
 //! pose), and each animation clip as a sequence of posed copies of it.
 
 #include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -67,6 +68,32 @@ struct Clip {
   int animation = -1;          //!< index into Asset::animations
   std::vector<double> times;   //!< seconds
   std::vector<Points> frames;  //!< one posed SceneMesh::mesh.V per time
+};
+
+//! One animation posed a block of frames at a time, so a long clip need not be
+//! held whole (the retarget pipeline streams frames through it); what
+//! sample_animations does for each clip. Keeps references to asset and scene.
+class ClipSampler {
+ public:
+  //! Warns (diag) about the channels it cannot use, as sample_animations does.
+  //! \throw UsageError on a bad animation index or fps, InputError on bad skins
+  ClipSampler(const Asset& asset, const SceneMesh& scene, int animation, const SampleOptions& options,
+              Diagnostics& diag);
+  ~ClipSampler();
+  ClipSampler(ClipSampler&&) noexcept;
+  const std::string& name() const { return name_; }
+  int animation() const { return animation_; }
+  //! The key times (sample_times).
+  const std::vector<double>& times() const { return times_; }
+  //! Frames [first, first + out.size()) posed into out (each resized to #V by 3).
+  void sample(std::size_t first, std::vector<Points>& out) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  std::string name_;
+  int animation_ = -1;
+  std::vector<double> times_;
 };
 
 //! Samples the given animations (indices into asset.animations) as posed

@@ -181,6 +181,11 @@ class DeformationTransfer {
   //! One frame.
   Points solve(const Points& source_frame) const;
 
+  //! Frames per back-substitution (TransferOptions::block_frames, lowered by
+  //! max_block_bytes). A frame's result can differ in the last bits with the
+  //! frames solved beside it: a caller streaming a clip in calls of a multiple
+  //! of this many frames gets the same results as from one call.
+  int block_frames() const;
   //! Counts and timings; the solve timings are updated by solve(), so read
   //! them when no solve() is running on another thread.
   const TransferStats& stats() const;

@@ -64,8 +64,24 @@ struct OutputTarget {
   Points shape;  //!< #V(SceneMesh) by 3, world space
 };
 
+//! Frames mode, streamed: the frames of every clip in order (clip 0's first,
+//! then clip 1's...), read back a block at a time, so the writer never holds a
+//! whole clip. Given in OutputContent::frames, the clips' `frames` stay empty
+//! and their `times` say how many frames each has.
+class FrameSource {
+ public:
+  virtual ~FrameSource() = default;
+  //! Frames in all.
+  virtual std::size_t size() const = 0;
+  //! Frames [first, first + out.size()) into out, each #V(SceneMesh) by 3.
+  //! \throw WriteError (or the error of whatever holds them) when they cannot be read
+  virtual void read(std::size_t first, std::vector<Points>& out) const = 0;
+};
+
 struct OutputContent {
   std::vector<OutputClip> clips;             //!< frames mode
+  //! Frames mode: when set, every frame comes from here (OutputClip::frames empty).
+  const FrameSource* frames = nullptr;
   std::vector<OutputTarget> targets;         //!< targets mode
   //! Targets mode: the source's weights animations, played on every
   //! retargeted node. Each animation's first Weights channel is used (node

@@ -115,19 +115,20 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
   const detail::ClipSelection clips = detail::select_clips(s, sides.source);
   detail::check_frame_budget(s, sides.source, sides.target, s.max_memory > 0 ? s.max_memory : kDefaultMaxMemory);
   detail::Frames frames = detail::sample_frames(s, sides.source, clips, diag, report);
-  report.time("sample", sw.lap());
+  report.time("sample setup", sw.lap());
 
   const detail::CorrespondenceStep corr = detail::find_correspondence(s, sides, *shared, diag, report);
   report.time("correspond", sw.lap());
 
   const auto engine = detail::factor_transfer(s, sides, corr, *shared, diag, report);
   report.time("factor", sw.lap());
-  const detail::Folds folds = detail::transfer_frames(*engine, sides, frames, diag, report);
-  report.time("transfer", sw.lap());
+  // sample -> transfer -> spill (and the OBJs' temporaries), a block at a time
+  detail::Transferred t = detail::transfer_frames(s, *engine, sides, frames, diag, report);
+  sw.lap();
 
-  detail::check_folds(s, sides.target, folds, diag);  // before anything is written
-  detail::write_frames_obj(s, sides.target, frames, report);
-  detail::write_output(s, sides.target, std::move(frames), diag, report);
+  detail::check_folds(s, sides.target, t.folds, diag);  // before anything is committed
+  if (t.objs) t.objs->commit(report);
+  detail::write_output(s, sides.target, std::move(frames), t.spill.get(), diag, report);
   report.time("write", sw.lap());
   return report;
 }

@@ -89,27 +89,29 @@ double frame_count_bound(const RetargetSettings& s, const Side& src) {
   return frames;
 }
 
-// --source-frames: posed meshes of a static reference, one frame each.
-Frames pose_sequence_frames(const RetargetSettings& s, const Side& src, Diagnostics& diag) {
+// --source-frames: posed meshes of a static reference, one frame each, read
+// a block at a time by the transfer (pose_files).
+Frames pose_sequence_frames(const RetargetSettings& s) {
   Frames fr;
   OutputClip clip;
   clip.name = fs::path(s.source).stem().string();
   const double dt = 1.0 / (s.fps > 0 ? s.fps : 30.0);
-  for (std::size_t i = 0; i < s.source_frames.size(); ++i) {
-    Diagnostics::check_interrupt();
-    const TriMesh m = read_mesh(s.source_frames[i], diag);
-    if (m.V.rows() != src.scene.mesh.V.rows())
-      throw InputError(s.source_frames[i] + ": has " + std::to_string(m.V.rows()) + " vertices, the reference " +
-                       s.source + " has " + std::to_string(src.scene.mesh.V.rows()) +
-                       " (posed meshes must keep the reference's vertices and their order)");
-    if (m.F.rows() != src.scene.mesh.F.rows() || m.F != src.scene.mesh.F)
-      diag.warn(s.source_frames[i] + ": triangles differ from the reference's; only the vertex positions are used");
-    clip.times.push_back(static_cast<double>(i) * dt);
-    clip.frames.push_back(m.V);
-    diag.progress("read frames", static_cast<long>(i + 1), static_cast<long>(s.source_frames.size()));
-  }
+  for (std::size_t i = 0; i < s.source_frames.size(); ++i) clip.times.push_back(static_cast<double>(i) * dt);
   fr.clips.push_back(std::move(clip));
+  fr.pose_files = s.source_frames;
   return fr;
+}
+
+// Frame i of a pose sequence, checked against the reference.
+Points read_pose(const RetargetSettings& s, const Side& src, std::size_t i, Diagnostics& diag) {
+  TriMesh m = read_mesh(s.source_frames.at(i), diag);
+  if (m.V.rows() != src.scene.mesh.V.rows())
+    throw InputError(s.source_frames[i] + ": has " + std::to_string(m.V.rows()) + " vertices, the reference " +
+                     s.source + " has " + std::to_string(src.scene.mesh.V.rows()) +
+                     " (posed meshes must keep the reference's vertices and their order)");
+  if (m.F.rows() != src.scene.mesh.F.rows() || m.F != src.scene.mesh.F)
+    diag.warn(s.source_frames[i] + ": triangles differ from the reference's; only the vertex positions are used");
+  return std::move(m.V);
 }
 
 // The one source mesh whose morph targets are transferred.
@@ -155,19 +157,20 @@ Frames morph_target_frames(const RetargetSettings& s, const Side& src, const Cli
   return fr;
 }
 
-// Frames mode: the selected clips sampled at their keys (or --fps).
+// Frames mode: the selected clips, to be sampled at their keys (or --fps).
 Frames sampled_frames(const RetargetSettings& s, const Side& src, const ClipSelection& clips, Diagnostics& diag) {
   if (clips.animations.empty())
     throw InputError(s.source + ": has no animation to transfer (and no --source-frames given)");
   Frames fr;
   SampleOptions so;
   so.fps = s.fps;
-  for (Clip& c : sample_animations(src.asset, src.scene, clips.animations, so, diag)) {
+  for (int a : clips.animations) {
+    ClipSampler sampler(src.asset, src.scene, a, so, diag);
     OutputClip oc;
-    oc.name = c.name;
-    oc.times = std::move(c.times);
-    oc.frames = std::move(c.frames);
+    oc.name = sampler.name();
+    oc.times = sampler.times();
     fr.clips.push_back(std::move(oc));
+    fr.samplers.push_back(std::move(sampler));
   }
   return fr;
 }
@@ -186,6 +189,19 @@ void check_key_times(const RetargetSettings& s, const Frames& fr) {
   for (const Animation& a : fr.weight_animations)
     for (const Channel& c : a.channels) check(c.input, "animation '" + a.name + "'");
 }
+
+// The folder of the output, where the frames are spilled (its disk holds the
+// output, and a tmpfs /tmp would hold them in memory).
+// (The nearest folder of it that exists: the output's folder is made only
+// when the output is written.)
+std::string spill_folder(const RetargetSettings& s) {
+  fs::path folder = fs::path(s.output).parent_path();
+  std::error_code ec;
+  while (!folder.empty() && !fs::is_directory(folder, ec)) folder = folder.parent_path();
+  return folder.empty() ? std::string(".") : folder.string();
+}
+
+long block_frames(const RetargetSettings& s) { return s.block_frames > 0 ? s.block_frames : kDefaultBlockFrames; }
 
 std::string settings_key(double threshold) { return "threshold=" + std::to_string(threshold); }
 
@@ -225,35 +241,49 @@ ClipSelection select_clips(const RetargetSettings& s, const Side& src) {
   return sel;
 }
 
-// Frames are held in memory until written: source, welded and transferred
-// positions (doubles), then the writer's. With one target per frame: its
-// double deltas (positions, normals), their floats and the buffer's copy,
-// and in frames mode frames x frames weights (doubles and floats); with a
-// basis (the default beyond kBasisFrames frames): the 3V x F delta matrix.
-// Until frames are streamed, their count is capped by the memory they would
-// need (docs/reliability.md, "frames: memory growing...").
+// Frames are streamed (transfer_frames): the pipeline holds one block of
+// them (source, welded and transferred positions, doubles) and spills the
+// transferred frames to a temporary file. The writer holds, with one target
+// per frame, each frame's double deltas (positions, normals), their floats and
+// the buffer's copy, and in frames mode frames x frames weights (doubles and
+// floats); with a basis (the default beyond kBasisFrames frames) a few frames
+// x basis-size matrices (counted as 256 columns) and 256 frames' deltas. The
+// spill needs the frames' doubles on disk.
 void check_frame_budget(const RetargetSettings& s, const Side& src, const Side& tgt, double budget) {
   const double frames = frame_count_bound(s, src);
   const double vs = double(src.scene.mesh.V.rows()), vt = double(tgt.scene.mesh.V.rows());
   const bool targets = s.mode == OutputMode::Targets;
   const bool basis = !targets && (s.max_error > 0 || (s.max_error < 0 && frames > double(kBasisFrames)));
-  const double per = (vs + 2 * vt) * 3 * sizeof(double) + vt * (basis ? 24.0 : 96.0);  // bytes a frame
-  const double square = basis || targets ? 0.0 : 12.0;                                  // bytes a frame^2
-  const double need = frames * per + square * frames * frames;
+  const double block = std::min(frames, double(block_frames(s))) * (vs + 2 * vt) * 3 * sizeof(double) +
+                       (basis ? std::min(frames, 256.0) * vt * 72.0 : 0.0);
+  const double per = basis ? 4 * 256 * sizeof(double) : vt * 96.0;  // bytes a frame
+  const double square = basis || targets ? 0.0 : 12.0;                // bytes a frame^2
+  const double need = block + frames * per + square * frames * frames;
   if (need > budget) {
-    const double fit = square == 0 ? std::floor(budget / per)
-                                   : std::floor((-per + std::sqrt(per * per + 4 * square * budget)) / (2 * square));
+    const double room = budget - block;
+    const double fit = room <= 0 ? 0
+                       : square == 0 ? std::floor(room / per)
+                                     : std::floor((-per + std::sqrt(per * per + 4 * square * room)) / (2 * square));
     throw ResourceError(s.source + ": " + std::to_string(long(frames)) + " frames (onto " + s.target + ", " +
                         std::to_string(long(vt)) + " vertices) would need about " + format_bytes(need) +
                         ", above the memory budget of " + format_bytes(budget) +
                         "; select fewer clips (--animation), sample at a lower --fps, or raise --max-memory" +
                         (fit > 0 && fit < frames ? " (about " + std::to_string(long(fit)) + " frames fit)" : ""));
   }
+  if (targets) return;
+  const double spill = frames * vt * 3 * sizeof(double);
+  std::error_code ec;
+  const fs::space_info space = fs::space(spill_folder(s), ec);
+  if (!ec && double(space.available) < spill)
+    throw ResourceError(spill_folder(s) + ": " + std::to_string(long(frames)) + " frames need " +
+                        format_bytes(spill) + " of temporary space beside the output (the transferred frames are "
+                        "spilled there until written), and " + format_bytes(double(space.available)) +
+                        " are free; select fewer clips (--animation) or sample at a lower --fps");
 }
 
 Frames sample_frames(const RetargetSettings& s, const Side& src, const ClipSelection& clips, Diagnostics& diag,
                      RunReport& report) {
-  Frames fr = !s.source_frames.empty() ? pose_sequence_frames(s, src, diag)
+  Frames fr = !s.source_frames.empty() ? pose_sequence_frames(s)
               : clips.targets_mode     ? morph_target_frames(s, src, clips, report)
                                        : sampled_frames(s, src, clips, diag);
   check_key_times(s, fr);
@@ -384,38 +414,135 @@ std::shared_ptr<const DeformationTransfer> factor_transfer(const RetargetSetting
   return engine;
 }
 
-Folds transfer_frames(const DeformationTransfer& engine, const Sides& sides, Frames& fr, Diagnostics& diag,
-                      RunReport& report) {
-  const Side &src = sides.source, &tgt = sides.target;
-  // Inverted triangles per frame, source and target, so a report shows
-  // whether the transfer flips more than the source motion itself does.
-  Folds folds;
-  const FoldCounter source_folds(src.welded.mesh), target_folds(tgt.welded.mesh);
-  auto transfer_all = [&](std::vector<Points>& poses) {
-    std::vector<Points> welded(poses.size());
+namespace {
+
+// Source poses -> target poses in place, a block at a time, counting the
+// inverted triangles per frame, source and target, so a report shows whether
+// the transfer flips more than the source motion itself does.
+struct BlockTransfer {
+  BlockTransfer(const DeformationTransfer& e, const Sides& sides)
+      : engine(e), src(sides.source), tgt(sides.target), source_folds(src.welded.mesh), target_folds(tgt.welded.mesh) {}
+  void operator()(std::vector<Points>& poses, Diagnostics& diag) {
+    welded.resize(poses.size());
     for (std::size_t i = 0; i < poses.size(); ++i) welded[i] = weld_positions(src.welded, poses[i]);
-    std::vector<Points> out = engine.solve(welded, &diag);
+    engine.solve(welded, out, &diag);
     for (std::size_t i = 0; i < poses.size(); ++i) {
       folds.source = std::max(folds.source, source_folds.count(welded[i]));
       folds.target = std::max(folds.target, target_folds.count(out[i]));
       poses[i] = unweld(tgt.welded, out[i]);
     }
-  };
-  long frames = 0;
+  }
+  const DeformationTransfer& engine;
+  const Side &src, &tgt;
+  const FoldCounter source_folds, target_folds;
+  std::vector<Points> welded, out;  // kept between blocks: no allocation per block
+  Folds folds;
+};
+
+// --block-frames rounded up to a multiple of the engine's back-substitution
+// block: every frame is then solved beside the same frames as in one call,
+// and the output is the same bytes whatever the block.
+long stream_block(const RetargetSettings& s, const DeformationTransfer& engine) {
+  const long solve = engine.block_frames();
+  return (block_frames(s) + solve - 1) / solve * solve;
+}
+
+// Frames [first, first + out.size()) of clip c, posed (source layout).
+void source_block(const RetargetSettings& s, const Side& src, const Frames& fr, std::size_t c, std::size_t first,
+                  std::vector<Points>& out, Diagnostics& diag) {
+  if (!fr.pose_files.empty()) {
+    for (std::size_t i = 0; i < out.size(); ++i) out[i] = read_pose(s, src, first + i, diag);
+    return;
+  }
+  fr.samplers.at(c).sample(first, out);
+}
+
+}  // namespace
+
+long Frames::count() const {
+  if (targets_mode) return long(target_poses.size());
+  long n = 0;
+  for (const OutputClip& c : clips) n += long(c.times.size());
+  return n;
+}
+
+ObjFrames::ObjFrames(const RetargetSettings& s, const Side& target, long frames) : s_(s), target_(target) {
+  width_ = std::max<std::size_t>(4, std::to_string(frames).size());
+  std::error_code ec;
+  made_folder_ = !fs::exists(s.frames_obj, ec);
+  fs::create_directories(s.frames_obj, ec);
+  if (ec) throw WriteError(s.frames_obj + ": cannot create folder: " + ec.message());
+}
+
+ObjFrames::~ObjFrames() {
+  if (committed_) return;
+  files_.clear();  // removes the temporaries
+  std::error_code ec;
+  if (made_folder_ && fs::is_empty(s_.frames_obj, ec)) fs::remove(s_.frames_obj, ec);
+}
+
+void ObjFrames::add(const Points& frame) {
+  const std::string n = std::to_string(names_.size());
+  const std::string name = "frame_" + std::string(width_ - std::min(width_, n.size()), '0') + n + ".obj";
+  auto file = std::make_unique<AtomicFile>((fs::path(s_.frames_obj) / name).string());
+  write_file(file->temp_path(), obj_text(frame, target_.scene.mesh.F));
+  files_.push_back(std::move(file));
+  names_.push_back(name);
+}
+
+void ObjFrames::commit(RunReport& report) {
+  for (auto& f : files_) f->commit();
+  remove_stale_frames(s_.frames_obj, names_);  // an earlier, longer run's frames
+  committed_ = true;
+  report.outputs.push_back(s_.frames_obj);
+}
+
+Transferred transfer_frames(const RetargetSettings& s, const DeformationTransfer& engine, const Sides& sides,
+                            Frames& fr, Diagnostics& diag, RunReport& report) {
+  Transferred t;
+  const long total = fr.count();
+  if (!s.frames_obj.empty()) t.objs = std::make_unique<ObjFrames>(s, sides.target, total);
+  BlockTransfer transfer(engine, sides);
+  double sample_s = 0, transfer_s = 0, obj_s = 0;
+  Stopwatch sw;
   if (fr.targets_mode) {
-    transfer_all(fr.target_poses);
-    frames = static_cast<long>(fr.target_poses.size());
+    transfer(fr.target_poses, diag);
+    transfer_s = sw.lap();
+    if (t.objs)
+      for (const Points& p : fr.target_poses) t.objs->add(p);
+    obj_s = sw.lap();
   } else {
-    for (OutputClip& c : fr.clips) {
-      transfer_all(c.frames);
-      frames += static_cast<long>(c.frames.size());
+    t.spill = std::make_unique<FrameSpill>(spill_folder(s), sides.target.scene.mesh.V.rows());
+    const std::size_t block = std::size_t(stream_block(s, engine));
+    std::vector<Points> poses;
+    long done = 0;
+    for (std::size_t c = 0; c < fr.clips.size(); ++c) {
+      const std::size_t n = fr.clips[c].times.size();
+      for (std::size_t at = 0; at < n; at += poses.size()) {
+        poses.resize(std::min(block, n - at));
+        source_block(s, sides.source, fr, c, at, poses, diag);
+        sample_s += sw.lap();
+        transfer(poses, diag);
+        for (const Points& p : poses) t.spill->append(p);
+        transfer_s += sw.lap();
+        if (t.objs)
+          for (const Points& p : poses) t.objs->add(p);
+        obj_s += sw.lap();
+        done += long(poses.size());
+        diag.progress("transfer", done, total);
+      }
     }
   }
-  report.counts["frames"] = frames;
-  report.counts["source_flipped_triangles_max"] = folds.source;
-  report.counts["target_flipped_triangles_max"] = folds.target;
+  t.folds = transfer.folds;
+  report.time("sample", sample_s);
+  report.time("transfer", transfer_s);
+  if (t.objs) report.time("frames obj", obj_s);
+  report.counts["frames"] = total;
+  report.counts["block_frames"] = fr.targets_mode ? total : std::min(total, stream_block(s, engine));
+  report.counts["source_flipped_triangles_max"] = t.folds.source;
+  report.counts["target_flipped_triangles_max"] = t.folds.target;
   report.counts["clips"] = fr.targets_mode ? fr.weight_animations.size() : fr.clips.size();
-  return folds;
+  return t;
 }
 
 void check_fit(const RetargetSettings& s, const CorrespondReport& fit, Diagnostics& diag) {
@@ -446,30 +573,8 @@ void check_folds(const RetargetSettings& s, const Side& tgt, const Folds& folds,
     diag.warn(s.target + ": " + text + "; the markers may be wrong (pairs of the same body points, in the same axes)");
 }
 
-void write_frames_obj(const RetargetSettings& s, const Side& tgt, const Frames& fr, RunReport& report) {
-  if (s.frames_obj.empty()) return;
-  std::error_code ec;
-  fs::create_directories(s.frames_obj, ec);
-  if (ec) throw WriteError(s.frames_obj + ": cannot create folder: " + ec.message());
-  std::vector<const Points*> list;
-  if (fr.targets_mode)
-    for (const Points& p : fr.target_poses) list.push_back(&p);
-  else
-    for (const OutputClip& c : fr.clips)
-      for (const Points& p : c.frames) list.push_back(&p);
-  const std::size_t width = std::max<std::size_t>(4, std::to_string(list.size()).size());
-  std::vector<std::string> names;
-  for (std::size_t i = 0; i < list.size(); ++i) {
-    const std::string n = std::to_string(i);
-    const std::string name = "frame_" + std::string(width - std::min(width, n.size()), '0') + n + ".obj";
-    write_obj((fs::path(s.frames_obj) / name).string(), *list[i], tgt.scene.mesh.F);
-    names.push_back(name);
-  }
-  remove_stale_frames(s.frames_obj, names);  // an earlier, longer run's frames
-  report.outputs.push_back(s.frames_obj);
-}
-
-void write_output(const RetargetSettings& s, const Side& tgt, Frames&& fr, Diagnostics& diag, RunReport& report) {
+void write_output(const RetargetSettings& s, const Side& tgt, Frames&& fr, const FrameSpill* spill, Diagnostics& diag,
+                  RunReport& report) {
   {
     // Pipelines write into fresh folder trees: make the output's folder.
     std::error_code ec;
@@ -482,8 +587,7 @@ void write_output(const RetargetSettings& s, const Side& tgt, Frames&& fr, Diagn
   wo.interpolation = s.interpolation;
   wo.quantize = s.quantize;
   // the default: a basis for long clips (docs/transfer.md, "Long clips: the default basis")
-  long frames = 0;
-  for (const OutputClip& c : fr.clips) frames += static_cast<long>(c.frames.size());
+  const long frames = fr.targets_mode ? 0 : fr.count();
   wo.max_error = s.max_error >= 0 ? s.max_error : (frames > kBasisFrames ? kDefaultBasisError : 0.0);
   wo.weights = s.weights == BasisWeights::Signed ? WriteOptions::Weights::Signed : WriteOptions::Weights::Nonnegative;
   wo.keep_target_rig = s.keep_target_rig;
@@ -495,6 +599,7 @@ void write_output(const RetargetSettings& s, const Side& tgt, Frames&& fr, Diagn
     content.default_weights = std::move(fr.default_weights);
   } else {
     content.clips = std::move(fr.clips);
+    content.frames = spill;
   }
   const WriteStats ws = write_gltf(s.output, tgt.asset, tgt.scene, content, wo, diag);
   report.outputs.push_back(s.output);

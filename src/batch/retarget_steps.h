@@ -14,11 +14,14 @@
 #include <string>
 #include <vector>
 
+#include "frame_spill.h"
 #include "pipeline_util.h"
+#include "dtx/atomic_file.h"
 #include "dtx/correspond.h"
 #include "dtx/correspondence.h"
 #include "dtx/pipeline.h"
 #include "dtx/transfer.h"
+#include "dtx/sample.h"
 #include "dtx/write.h"
 
 namespace dtx {
@@ -91,16 +94,23 @@ void check_frame_budget(const RetargetSettings& s, const Side& src, const Side& 
 // --- sample -----------------------------------------------------------------
 
 struct Frames {
-  std::vector<OutputClip> clips;             // frames mode: source-layout positions, replaced by target's
+  // frames mode: the clips' names and times; their frames are made a block at
+  // a time by stream_frames, from the samplers or the pose files
+  std::vector<OutputClip> clips;
+  std::vector<ClipSampler> samplers;       // sampled clips, one per clip
+  std::vector<std::string> pose_files;     // --source-frames: one clip, one file a frame
   std::vector<std::string> target_names;     // targets mode
   std::vector<Points> target_poses;          // targets mode: source poses, then transferred
   std::vector<Animation> weight_animations;  // targets mode: the source's weights clips
   std::vector<double> default_weights;       // targets mode: the source mesh's mesh.weights
   bool targets_mode = false;
+  //! Frames (targets mode: morph targets) to transfer.
+  long count() const;
 };
 
-// The posed source frames: --source-frames, the morph targets one at a time
-// (targets mode), or the sampled clips. Checks their key times.
+// The posed source frames' plan: --source-frames, the morph targets one at a
+// time (targets mode, posed here), or the sampled clips (their samplers).
+// Checks their key times.
 Frames sample_frames(const RetargetSettings& s, const Side& src, const ClipSelection& clips, Diagnostics& diag,
                      RunReport& report);
 
@@ -135,9 +145,41 @@ struct Folds {
   int source = 0, target = 0;
 };
 
-// Replaces the frames' (or morph targets') source positions by the target's.
-Folds transfer_frames(const DeformationTransfer& engine, const Sides& sides, Frames& frames, Diagnostics& diag,
-                      RunReport& report);
+// --frames-obj: each transferred frame's OBJ written to a temporary as it is
+// made, all renamed into place by commit() (after the quality gate); removed
+// (and the folder, when made here and left empty) otherwise.
+class ObjFrames {
+ public:
+  ObjFrames(const RetargetSettings& s, const Side& target, long frames);
+  ~ObjFrames();
+  ObjFrames(const ObjFrames&) = delete;
+  void add(const Points& frame);
+  void commit(RunReport& report);
+
+ private:
+  const RetargetSettings& s_;
+  const Side& target_;
+  std::size_t width_ = 4;
+  bool made_folder_ = false, committed_ = false;
+  std::vector<std::string> names_;
+  std::vector<std::unique_ptr<AtomicFile>> files_;
+};
+
+// What streaming the frames through the transfer left: the transferred
+// frames (frames mode: spilled, targets mode: in Frames::target_poses), their
+// OBJs (not yet committed) and the folds.
+struct Transferred {
+  Folds folds;
+  std::unique_ptr<FrameSpill> spill;
+  std::unique_ptr<ObjFrames> objs;
+};
+
+// Frames (or morph targets) through the transfer a block of
+// RetargetSettings::block_frames at a time: sample (or read) the block,
+// weld, solve, count folds, unweld, then spill it (frames mode) and write its
+// OBJs. Peak memory is one block whatever the clip's length.
+Transferred transfer_frames(const RetargetSettings& s, const DeformationTransfer& engine, const Sides& sides,
+                            Frames& frames, Diagnostics& diag, RunReport& report);
 
 // --- quality gate -----------------------------------------------------------
 
@@ -148,10 +190,8 @@ void check_folds(const RetargetSettings& s, const Side& target, const Folds& fol
 
 // --- write ------------------------------------------------------------------
 
-// --frames-obj: one OBJ per transferred frame.
-void write_frames_obj(const RetargetSettings& s, const Side& target, const Frames& frames, RunReport& report);
-// The glTF output; consumes the frames.
-void write_output(const RetargetSettings& s, const Side& target, Frames&& frames, Diagnostics& diag,
-                  RunReport& report);
+// The glTF output, from the spilled frames (frames mode) or the targets.
+void write_output(const RetargetSettings& s, const Side& target, Frames&& frames, const FrameSpill* spill,
+                  Diagnostics& diag, RunReport& report);
 
 }  // namespace dtx::detail

@@ -101,46 +101,75 @@ std::vector<const Channel*> usable_channels(const Asset& asset, int a, const std
 
 }  // namespace
 
-std::vector<Clip> sample_animations(const Asset& asset, const SceneMesh& scene, const std::vector<int>& animations,
-                                    const SampleOptions& options, Diagnostics& diag) {
+struct ClipSampler::Impl {
+  Impl(const Asset& asset, const SceneMesh& scene) : poser(asset, scene), rest(rest_state(asset)) {}
+  Poser poser;
+  std::vector<NodeState> rest;
+  std::vector<const Channel*> channels;
+};
+
+ClipSampler::ClipSampler(const Asset& asset, const SceneMesh& scene, int a, const SampleOptions& options,
+                         Diagnostics& diag) {
   const std::string where = asset.path.empty() ? std::string("sample_animations") : asset.path;
   if (!(options.fps >= 0) || !std::isfinite(options.fps))
     throw UsageError("sample_animations: fps must be a finite number >= 0 (got " + std::to_string(options.fps) + ")");
-  const Poser poser(asset, scene);
-  const std::vector<NodeState> rest = rest_state(asset);
+  if (a < 0 || a >= static_cast<int>(asset.animations.size()))
+    throw UsageError(where + ": no animation " + std::to_string(a) + " (the file has " +
+                     std::to_string(asset.animations.size()) + ")");
+  impl_ = std::make_unique<Impl>(asset, scene);
+  const Animation& anim = asset.animations[a];
+  const std::string label = animation_label(where, asset, a);
+  impl_->channels = usable_channels(asset, a, label, impl_->rest, diag);
+  name_ = anim.name.empty() ? "animation_" + std::to_string(a) : anim.name;
+  animation_ = a;
+  times_ = clip_times(label, impl_->channels, options.fps);
+}
+
+ClipSampler::~ClipSampler() = default;
+ClipSampler::ClipSampler(ClipSampler&&) noexcept = default;
+
+void ClipSampler::sample(std::size_t first, std::vector<Points>& out) const {
+  // Every frame sets the same fields (the channels'), so carrying the state
+  // over from the frame before equals starting from rest: a frame does not
+  // depend on the block it is sampled in.
+  std::vector<NodeState> state = impl_->rest;
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    Diagnostics::check_interrupt();
+    const double t = times_.at(first + i);
+    for (const Channel* c : impl_->channels) {
+      const Eigen::VectorXd v = evaluate_channel(*c, t);
+      NodeState& s = state[c->node];
+      switch (c->path) {
+        case AnimPath::Translation: s.translation = v.head<3>(); break;
+        case AnimPath::Scale: s.scale = v.head<3>(); break;
+        case AnimPath::Rotation: s.rotation = Eigen::Quaterniond(v[3], v[0], v[1], v[2]); break;
+        case AnimPath::Weights:
+          for (std::size_t k = 0; k < s.weights.size() && k < static_cast<std::size_t>(v.size()); ++k)
+            s.weights[k] = v[k];
+          break;
+      }
+    }
+    impl_->poser.pose(state, out[i]);
+  }
+}
+
+std::vector<Clip> sample_animations(const Asset& asset, const SceneMesh& scene, const std::vector<int>& animations,
+                                    const SampleOptions& options, Diagnostics& diag) {
   std::vector<Clip> clips;
   clips.reserve(animations.size());
   for (int a : animations) {
-    if (a < 0 || a >= static_cast<int>(asset.animations.size()))
-      throw UsageError(where + ": no animation " + std::to_string(a) + " (the file has " +
-                       std::to_string(asset.animations.size()) + ")");
-    const Animation& anim = asset.animations[a];
-    const std::string label = animation_label(where, asset, a);
-    const std::vector<const Channel*> channels = usable_channels(asset, a, label, rest, diag);
+    const ClipSampler sampler(asset, scene, a, options, diag);
     Clip clip;
-    clip.name = anim.name.empty() ? "animation_" + std::to_string(a) : anim.name;
+    clip.name = sampler.name();
     clip.animation = a;
-    clip.times = clip_times(label, channels, options.fps);
-    clip.frames.resize(clip.times.size());
-    std::vector<NodeState> state = rest;
-    for (std::size_t f = 0; f < clip.times.size(); ++f) {
-      Diagnostics::check_interrupt();
-      const double t = clip.times[f];
-      for (const Channel* c : channels) {
-        const Eigen::VectorXd v = evaluate_channel(*c, t);
-        NodeState& s = state[c->node];
-        switch (c->path) {
-          case AnimPath::Translation: s.translation = v.head<3>(); break;
-          case AnimPath::Scale: s.scale = v.head<3>(); break;
-          case AnimPath::Rotation: s.rotation = Eigen::Quaterniond(v[3], v[0], v[1], v[2]); break;
-          case AnimPath::Weights:
-            for (std::size_t k = 0; k < s.weights.size() && k < static_cast<std::size_t>(v.size()); ++k)
-              s.weights[k] = v[k];
-            break;
-        }
-      }
-      poser.pose(state, clip.frames[f]);
-      diag.progress("sample", static_cast<long>(f + 1), static_cast<long>(clip.times.size()));
+    clip.times = sampler.times();
+    clip.frames.reserve(clip.times.size());
+    std::vector<Points> block;
+    for (std::size_t f = 0; f < clip.times.size(); f += block.size()) {
+      block.resize(std::min<std::size_t>(64, clip.times.size() - f));
+      sampler.sample(f, block);
+      for (Points& p : block) clip.frames.push_back(std::move(p));
+      diag.progress("sample", static_cast<long>(f + block.size()), static_cast<long>(clip.times.size()));
     }
     clips.push_back(std::move(clip));
   }

@@ -238,6 +238,14 @@ DeformationTransfer& DeformationTransfer::operator=(DeformationTransfer&&) noexc
 
 const TransferStats& DeformationTransfer::stats() const { return impl_->stats; }
 
+int DeformationTransfer::block_frames() const {
+  const Impl& m = *impl_;
+  // B, CHOLMOD's solution and its workspace each take this much per frame.
+  const std::size_t frame_bytes = std::max<std::size_t>(1, std::size_t(m.stats.unknowns) * 3 * sizeof(double));
+  return static_cast<int>(
+      std::clamp<std::size_t>(m.options.max_block_bytes / frame_bytes, 1, std::size_t(m.options.block_frames)));
+}
+
 Points DeformationTransfer::solve(const Points& source_frame) const {
   return solve(std::vector<Points>{source_frame}).front();
 }
@@ -267,10 +275,7 @@ void DeformationTransfer::solve(const std::vector<Points>& source_frames, std::v
   const int threads = m.options.threads > 0 ? m.options.threads
                                             : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   const Eigen::Index nf = m.stats.unknowns;
-  // B, CHOLMOD's solution and its workspace each take this much per frame.
-  const std::size_t frame_bytes = std::max<std::size_t>(1, std::size_t(nf) * 3 * sizeof(double));
-  const int block = static_cast<int>(std::clamp<std::size_t>(m.options.max_block_bytes / frame_bytes, 1,
-                                                              std::size_t(m.options.block_frames)));
+  const int block = block_frames();
   out.resize(source_frames.size());
   Impl& w = *impl_;
   cholmod_common& cm = w.llt.cholmod();

@@ -21,13 +21,13 @@ namespace {
 // frame: a failing size usually fails in its first block, and a passing one
 // stops as soon as no remaining frame can exceed the worst vertex found. Each
 // block of frames is reconstructed with one matrix product.
-std::vector<double> scan_errors(const Eigen::MatrixXd& D, const Eigen::MatrixXd& U, const Eigen::MatrixXd& C,
-                                double tol) {
+std::vector<double> scan_errors(const DeltaColumns& D, const Eigen::VectorXd& norm2, const Eigen::MatrixXd& U,
+                                const Eigen::MatrixXd& C, double tol) {
   constexpr Eigen::Index kBlock = 32;
   const Eigen::Index F = D.cols(), n = D.rows(), r = U.cols();
   const double tol2 = tol * tol;
   std::vector<double> errors;
-  Eigen::VectorXd norm2 = D.colwise().squaredNorm().transpose(), res2 = norm2;
+  Eigen::VectorXd res2 = norm2;
   std::vector<Eigen::Index> order(static_cast<std::size_t>(F));
   Eigen::MatrixXd Dblk(n, kBlock), Cblk(kBlock, r), R(n, kBlock);
   for (Eigen::Index j = 1; j <= r; ++j) {
@@ -43,7 +43,7 @@ std::vector<double> scan_errors(const Eigen::MatrixXd& D, const Eigen::MatrixXd&
       const Eigen::Index m = std::min(kBlock, F - at);
       for (Eigen::Index i = 0; i < m; ++i) {
         const Eigen::Index f = order[std::size_t(at + i)];
-        Dblk.col(i) = D.col(f);
+        D.read(f, Dblk.middleCols(i, 1));
         Cblk.row(i).head(j) = C.row(f).head(j);
       }
       R.leftCols(m) = Dblk.leftCols(m);
@@ -60,6 +60,48 @@ std::vector<double> scan_errors(const Eigen::MatrixXd& D, const Eigen::MatrixXd&
     if (!failed) break;
   }
   return errors;
+}
+
+// Calls fn(first, chunk) for D's columns kBasisChunk at a time, in order:
+// every pass sums in the same order whatever block sizes wrote the frames.
+template <class Fn>
+void for_chunks(const DeltaColumns& D, Fn&& fn) {
+  Eigen::MatrixXd chunk(D.rows(), std::min(kBasisChunk, D.cols()));
+  for (Eigen::Index at = 0; at < D.cols(); at += kBasisChunk) {
+    const Eigen::Index m = std::min(kBasisChunk, D.cols() - at);
+    D.read(at, chunk.leftCols(m));
+    fn(at, chunk.leftCols(m));
+  }
+}
+
+Eigen::VectorXd column_norms2(const DeltaColumns& D) {
+  Eigen::VectorXd out(D.cols());
+  for_chunks(D, [&](Eigen::Index at, const auto& c) { out.segment(at, c.cols()) = c.colwise().squaredNorm().transpose(); });
+  return out;
+}
+
+// D X: the chunks' products summed in order
+Eigen::MatrixXd times(const DeltaColumns& D, const Eigen::MatrixXd& X) {
+  Eigen::MatrixXd out = Eigen::MatrixXd::Zero(D.rows(), X.cols());
+  for_chunks(D, [&](Eigen::Index at, const auto& c) { out.noalias() += c * X.middleRows(at, c.cols()); });
+  return out;
+}
+
+// D^T Y
+Eigen::MatrixXd transpose_times(const DeltaColumns& D, const Eigen::MatrixXd& Y) {
+  Eigen::MatrixXd out(D.cols(), Y.cols());
+  for_chunks(D, [&](Eigen::Index at, const auto& c) { out.middleRows(at, c.cols()).noalias() = c.transpose() * Y; });
+  return out;
+}
+
+// D D^T Y in one pass (each chunk's D_c^T Y is all its product needs)
+Eigen::MatrixXd gram_times(const DeltaColumns& D, const Eigen::MatrixXd& Y) {
+  Eigen::MatrixXd out = Eigen::MatrixXd::Zero(D.rows(), Y.cols()), t;
+  for_chunks(D, [&](Eigen::Index, const auto& c) {
+    t.noalias() = c.transpose() * Y;
+    out.noalias() += c * t;
+  });
+  return out;
 }
 
 // Orthonormal columns spanning Y with the span of Q removed (two passes of
@@ -80,7 +122,9 @@ Eigen::MatrixXd orthonormal_complement(const Eigen::MatrixXd& Q, Eigen::MatrixXd
 
 }  // namespace
 
-DeltaBasis fit_basis(const Eigen::MatrixXd& D, double max_error) {
+DeltaBasis fit_basis(const Eigen::MatrixXd& D, double max_error) { return fit_basis(MatrixColumns(D), max_error); }
+
+DeltaBasis fit_basis(const DeltaColumns& D, double max_error) {
   const Eigen::Index F = D.cols(), n = D.rows();
   DeltaBasis out;
   if (F == 0) return out;
@@ -95,18 +139,19 @@ DeltaBasis fit_basis(const Eigen::MatrixXd& D, double max_error) {
   Eigen::Index rank = 0;
   std::vector<double> errors;
   Eigen::Index want = std::min<Eigen::Index>(full, 32);
+  const Eigen::VectorXd norm2 = column_norms2(D);
   for (;;) {
     const Eigen::Index b = want - Q.cols();
     bool exhausted = b <= 0;
     if (!exhausted) {
       Eigen::MatrixXd omega(F, b);
       for (Eigen::Index i = 0; i < omega.size(); ++i) omega.data()[i] = normal(rng);
-      Eigen::MatrixXd Y = orthonormal_complement(Q, D * omega);
-      Y = orthonormal_complement(Q, D * (D.transpose() * Y));
+      Eigen::MatrixXd Y = orthonormal_complement(Q, times(D, omega));
+      Y = orthonormal_complement(Q, gram_times(D, Y));
       if (Y.cols() == 0) exhausted = true;
       Eigen::MatrixXd grown(n, Q.cols() + Y.cols()), grown_t(F, Q.cols() + Y.cols());
       grown << Q, Y;
-      grown_t << DtQ, D.transpose() * Y;
+      grown_t << DtQ, transpose_times(D, Y);
       Q = std::move(grown);
       DtQ = std::move(grown_t);
     }
@@ -124,7 +169,7 @@ DeltaBasis fit_basis(const Eigen::MatrixXd& D, double max_error) {
     rank = std::max<Eigen::Index>(rank, 1);
     U = Q * svd.matrixU().leftCols(rank);
     C = DtQ * svd.matrixU().leftCols(rank);  // = D^T U, the exact projection of every frame onto span U
-    errors = scan_errors(D, U, C, max_error);
+    errors = scan_errors(D, norm2, U, C, max_error);
     const bool hit = errors.back() <= max_error;
     // the top singular vectors are accurate only with some oversampling
     // behind them: accept a size at least 8 columns short of Q, otherwise grow

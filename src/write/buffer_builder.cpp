@@ -234,6 +234,44 @@ DeltaResult BufferBuilder::add_scalars(const std::vector<float>& values, bool al
   return finish(a, reinterpret_cast<const unsigned char*>(values.data()), 4, nonzero, allow_sparse, 0);
 }
 
+void BufferBuilder::make_sparse(tinygltf::Accessor& a, std::size_t count, const std::vector<unsigned char>& idx,
+                                int itype, const std::vector<unsigned char>& val) {
+  a.sparse.isSparse = true;
+  a.sparse.count = int(count);
+  a.sparse.indices.bufferView = add_view(idx.data(), idx.size());
+  a.sparse.indices.byteOffset = 0;
+  a.sparse.indices.componentType = itype;
+  a.sparse.values.bufferView = add_view(val.data(), val.size());
+  a.sparse.values.byteOffset = 0;
+}
+
+DeltaResult BufferBuilder::add_scalars(std::size_t count, const std::vector<std::pair<std::size_t, float>>& nonzero,
+                                       bool allow_sparse) {
+  std::vector<std::pair<std::size_t, float>> nz;
+  for (const auto& e : nonzero)
+    if (e.second != 0.0f) nz.push_back(e);
+  if (nz.empty() || scalars_bytes(count, nz.size(), allow_sparse) >= count * 4) {  // dense, as add_scalars writes it
+    std::vector<float> dense(count, 0.0f);
+    for (const auto& [i, v] : nz) dense.at(i) = v;
+    return add_scalars(dense, allow_sparse);
+  }
+  // sparse, the same bytes as add_scalars (finish) writes for these values
+  const int itype = index_type_for(count ? count - 1 : 0);
+  std::vector<unsigned char> idx, val;
+  for (const auto& [i, v] : nz) {
+    put_index(idx, i, itype);
+    const auto* p = reinterpret_cast<const unsigned char*>(&v);
+    val.insert(val.end(), p, p + sizeof v);
+  }
+  tinygltf::Accessor a = new_accessor(TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, count, false);
+  make_sparse(a, nz.size(), idx, itype, val);
+  model_.accessors.push_back(std::move(a));
+  DeltaResult result;
+  result.sparse = true;
+  result.accessor = int(model_.accessors.size()) - 1;
+  return result;
+}
+
 std::size_t BufferBuilder::scalars_bytes(std::size_t count, std::size_t nonzero, bool allow_sparse) {
   if (nonzero == 0) return 0;
   const std::size_t dense_bytes = count * 4;
@@ -258,13 +296,7 @@ DeltaResult BufferBuilder::finish(tinygltf::Accessor a, const unsigned char* pac
       put_index(idx, i, itype);
       val.insert(val.end(), packed + i * element, packed + (i + 1) * element);
     }
-    a.sparse.isSparse = true;
-    a.sparse.count = int(nonzero.size());
-    a.sparse.indices.bufferView = add_view(idx.data(), idx.size());
-    a.sparse.indices.byteOffset = 0;
-    a.sparse.indices.componentType = itype;
-    a.sparse.values.bufferView = add_view(val.data(), val.size());
-    a.sparse.values.byteOffset = 0;
+    make_sparse(a, nonzero.size(), idx, itype, val);
     result.sparse = true;
   } else {
     const std::size_t stride = pad4(element);

@@ -58,6 +58,10 @@ class BufferBuilder {
 
   //! SCALAR float accessor (animation weights), sparse when allowed and smaller.
   DeltaResult add_scalars(const std::vector<float>& values, bool allow_sparse);
+  //! The same for count floats all zero but the given (index, value) pairs,
+  //! in increasing index order: held dense only if written dense (small).
+  DeltaResult add_scalars(std::size_t count, const std::vector<std::pair<std::size_t, float>>& nonzero,
+                          bool allow_sparse);
   //! Bytes add_scalars would take for count floats of which nonzero are not
   //! zero (the buffer, plus a sparse accessor's extra JSON).
   static std::size_t scalars_bytes(std::size_t count, std::size_t nonzero, bool allow_sparse);
@@ -65,6 +69,9 @@ class BufferBuilder {
   std::vector<unsigned char>& data() { return data_; }
 
  private:
+  // a's sparse part: count indices (of itype) and values, each a buffer view
+  void make_sparse(tinygltf::Accessor& a, std::size_t count, const std::vector<unsigned char>& idx, int itype,
+                   const std::vector<unsigned char>& val);
   // Adds accessor `a` (count, type and component set) holding `packed`
   // (count elements of `element` bytes): no data when all are zero, sparse
   // where that is smaller, else dense (rows padded to 4 bytes).

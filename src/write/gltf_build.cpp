@@ -170,6 +170,68 @@ GltfBuild::GltfBuild(const Asset& input, const SceneMesh& scene, const OutputCon
       file(input.path.empty() ? std::string("write_gltf") : input.path),
       frames_mode(o.mode == WriteOptions::Mode::Frames) {}
 
+namespace {
+
+// The clips' frames in memory, as a FrameSource.
+class ClipFrames : public FrameSource {
+ public:
+  explicit ClipFrames(const std::vector<OutputClip>& clips) {
+    for (const OutputClip& c : clips)
+      for (const Points& p : c.frames) frames_.push_back(&p);
+  }
+  std::size_t size() const override { return frames_.size(); }
+  void read(std::size_t first, std::vector<Points>& out) const override {
+    for (std::size_t i = 0; i < out.size(); ++i) out[i] = *frames_.at(first + i);
+  }
+
+ private:
+  std::vector<const Points*> frames_;
+};
+
+// Frames mode: the clips against the frames (in memory, or streamed), names.
+void check_clips(GltfBuild& b) {
+  const OutputContent& content = b.content;
+  if (content.clips.empty()) throw UsageError("write_gltf: frames mode needs at least one clip");
+  std::size_t total = 0;
+  for (const OutputClip& c : content.clips) {
+    const std::size_t n = c.times.size();
+    if (n == 0 || (content.frames ? !c.frames.empty() : c.frames.size() != n))
+      throw UsageError("write_gltf: clip '" + c.name + "' has " + std::to_string(c.frames.size()) + " frames and " +
+                       std::to_string(n) + " times" + (content.frames ? " (its frames are streamed)" : ""));
+    const std::size_t width = std::max<std::size_t>(3, std::to_string(n - 1).size());
+    for (std::size_t i = 0; i < n; ++i) {
+      std::string index = std::to_string(i);
+      if (index.size() < width) index.insert(0, width - index.size(), '0');
+      b.names.push_back(c.name + "/frame_" + index);
+    }
+    total += n;
+    b.clip_end.push_back(total);
+  }
+  if (!content.frames) b.owned_frames = std::make_unique<ClipFrames>(content.clips);
+  b.frames = content.frames ? content.frames : b.owned_frames.get();
+  if (b.frames->size() != total)
+    throw UsageError("write_gltf: the clips have " + std::to_string(total) + " times and the frames source " +
+                     std::to_string(b.frames->size()) + " frames");
+  b.F = Index(total);
+}
+
+}  // namespace
+
+void read_frames(const GltfBuild& b, std::size_t first, std::vector<Points>& out) {
+  b.frames->read(first, out);
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    const std::size_t f = first + i;
+    if (out[i].rows() == b.V && out[i].allFinite()) continue;
+    const std::size_t c = std::size_t(std::upper_bound(b.clip_end.begin(), b.clip_end.end(), f) - b.clip_end.begin());
+    const std::string where = "write_gltf: clip '" + b.content.clips.at(c).name + "' frame " +
+                              std::to_string(f - (c ? b.clip_end[c - 1] : 0));
+    if (out[i].rows() != b.V)
+      throw UsageError(where + " has " + std::to_string(out[i].rows()) + " vertices, the target mesh " +
+                       std::to_string(b.V));
+    throw UsageError(where + " is not finite");
+  }
+}
+
 void check_content(GltfBuild& b) {
   auto& file = b.file;
   auto& target = b.target;
@@ -214,25 +276,8 @@ void check_content(GltfBuild& b) {
   if (frames_mode) {
     if (opt.interpolation == Interpolation::CubicSpline)
       throw UsageError("write_gltf: frames mode plays frames with LINEAR or STEP interpolation, not CUBICSPLINE");
-    if (content.clips.empty()) throw UsageError("write_gltf: frames mode needs at least one clip");
-    for (const OutputClip& c : content.clips) {
-      if (c.frames.empty() || c.frames.size() != c.times.size())
-        throw UsageError("write_gltf: clip '" + c.name + "' has " + std::to_string(c.frames.size()) +
-                         " frames and " + std::to_string(c.times.size()) + " times");
-      check_times(c.times, "clip '" + c.name + "'");
-      for (std::size_t i = 0; i < c.frames.size(); ++i) {
-        if (c.frames[i].rows() != V)
-          throw UsageError("write_gltf: clip '" + c.name + "' frame " + std::to_string(i) + " has " +
-                           std::to_string(c.frames[i].rows()) + " vertices, the target mesh " + std::to_string(V));
-        if (!c.frames[i].allFinite())
-          throw UsageError("write_gltf: clip '" + c.name + "' frame " + std::to_string(i) + " is not finite");
-        shapes.push_back(&c.frames[i]);
-        std::string index = std::to_string(i);
-        const std::size_t width = std::max<std::size_t>(3, std::to_string(c.frames.size() - 1).size());
-        if (index.size() < width) index.insert(0, width - index.size(), '0');
-        names.push_back(c.name + "/frame_" + index);
-      }
-    }
+    check_clips(b);
+    for (const OutputClip& c : content.clips) check_times(c.times, "clip '" + c.name + "'");
   } else {
     if (content.targets.empty()) throw UsageError("write_gltf: targets mode needs at least one target");
     for (const OutputTarget& t : content.targets) {
@@ -259,9 +304,10 @@ void check_content(GltfBuild& b) {
     }
     if (opt.max_error > 0 && warn) diag.warn("write_gltf: max_error applies to frames mode only; ignored");
   }
-  if (!content.default_weights.empty() && content.default_weights.size() != shapes.size())
+  const std::size_t targets = frames_mode ? std::size_t(b.F) : shapes.size();
+  if (!content.default_weights.empty() && content.default_weights.size() != targets)
     throw UsageError("write_gltf: " + std::to_string(content.default_weights.size()) + " default weights for " +
-                     std::to_string(shapes.size()) + " targets");
+                     std::to_string(targets) + " targets");
 
   diag_len = bbox_diagonal(sm.mesh.V);
   zero_tol = opt.zero_tolerance * diag_len;
@@ -379,16 +425,55 @@ std::optional<NormalRotator> normal_rotator(const GltfBuild& b) {
   return rotator;
 }
 
+// Calls fn(f, frame) for every frame in order, read kWriteBlock at a time.
+template <class Fn>
+void for_frames(const GltfBuild& b, Fn&& fn) {
+  std::vector<Points> block;
+  for (std::size_t at = 0; at < std::size_t(b.F); at += block.size()) {
+    Diagnostics::check_interrupt();
+    block.resize(std::min(kWriteBlock, std::size_t(b.F) - at));
+    read_frames(b, at, block);
+    for (std::size_t i = 0; i < block.size(); ++i)
+      if (!fn(at + i, block[i])) return;
+    b.diag.progress("write targets", long(at + block.size()), long(b.F));
+  }
+}
+
 // One target per shape.
 void all_deltas(GltfBuild& b) {
   const std::optional<NormalRotator> rotator = normal_rotator(b);
-  b.deltas.reserve(b.shapes.size());
-  for (std::size_t s = 0; s < b.shapes.size(); ++s) {
-    Diagnostics::check_interrupt();
-    b.deltas.push_back(deltas_of(b, rotator ? &*rotator : nullptr, *b.shapes[s]));
-    b.diag.progress("write targets", long(s + 1), long(b.shapes.size()));
+  const NormalRotator* r = rotator ? &*rotator : nullptr;
+  if (!b.frames_mode) {
+    for (const Points* shape : b.shapes) b.deltas.push_back(deltas_of(b, r, *shape));
+    return;
   }
+  b.deltas.reserve(std::size_t(b.F));
+  for_frames(b, [&](std::size_t, const Points& frame) {
+    b.deltas.push_back(deltas_of(b, r, frame));
+    return true;
+  });
 }
+
+// The frames' position deltas from the rest as the basis's columns (x0 y0 z0
+// x1 ...), read from the frames a block at a time.
+class FrameDeltas : public DeltaColumns {
+ public:
+  explicit FrameDeltas(const GltfBuild& b) : b_(b) {}
+  Index rows() const override { return 3 * b_.V; }
+  Index cols() const override { return b_.F; }
+  void read(Index first, Eigen::Ref<Eigen::MatrixXd> out) const override {
+    block_.resize(std::size_t(out.cols()));
+    read_frames(b_, std::size_t(first), block_);
+    for (Index f = 0; f < out.cols(); ++f) {
+      const Points d = block_[std::size_t(f)] - b_.sm.mesh.V;
+      for (Index v = 0; v < b_.V; ++v) out.block(3 * v, f, 3, 1) = d.row(v).transpose();
+    }
+  }
+
+ private:
+  const GltfBuild& b_;
+  mutable std::vector<Points> block_;
+};
 
 // bytes_saved encodes at most this many per-frame targets, evenly spread, and scales the figure
 constexpr std::size_t kMeasuredFrames = 256;
@@ -409,7 +494,6 @@ void fit_delta_basis(GltfBuild& b) {
   auto& warn = b.warn;
   auto& frames_mode = b.frames_mode;
   auto& V = b.V;
-  auto& shapes = b.shapes;
   auto& diag_len = b.diag_len;
   auto& zero_tol = b.zero_tol;
   auto& placed = b.placed;
@@ -420,13 +504,8 @@ void fit_delta_basis(GltfBuild& b) {
   auto& coefficients = b.coefficients;
   auto& stats = b.stats;
   if (frames_mode && opt.max_error > 0) {
-    const Index F = Index(shapes.size());
-    Eigen::MatrixXd D(3 * V, F);
-    for (Index f = 0; f < F; ++f) {
-      const Points d = *shapes[f] - sm.mesh.V;
-      for (Index v = 0; v < V; ++v) D.block(3 * v, f, 3, 1) = d.row(v).transpose();
-    }
-    const DeltaBasis basis = fit_basis(D, opt.max_error * diag_len);
+    const Index F = b.F;
+    const DeltaBasis basis = fit_basis(FrameDeltas(b), opt.max_error * diag_len);
     const Index k = basis.vectors.cols();
     if (k + (opt.weights == WriteOptions::Weights::Nonnegative ? 1 : 0) >= F) {
       if (warn)
@@ -488,18 +567,20 @@ void fit_delta_basis(GltfBuild& b) {
     // target's, a few frames kept to measure bytes_saved
     const std::optional<NormalRotator> rotator = normal_rotator(b);
     const std::size_t measured = std::min(std::size_t(F), kMeasuredFrames);
-    for (std::size_t i = 0, f = 0; f < std::size_t(F); ++f) {
-      Diagnostics::check_interrupt();
-      if (!any_normals && !any_tangents && i == measured) break;
-      TargetDeltas d = deltas_of(b, rotator ? &*rotator : nullptr, *shapes[f]);
+    std::size_t i = 0;
+    for_frames(b, [&](std::size_t f, const Points& frame) {
+      if (!any_normals && !any_tangents && i == measured) return false;
+      const bool keep =
+          i < measured && f == (std::size_t(F) <= kMeasuredFrames ? i : i * (std::size_t(F) - 1) / (kMeasuredFrames - 1));
+      if (!any_normals && !any_tangents && !keep) return true;  // only the kept frames' deltas are needed
+      TargetDeltas d = deltas_of(b, rotator ? &*rotator : nullptr, frame);
       for (Index j = 0; j < T; ++j) {
         if (any_normals) out[j].normal += M(Index(f), j) * d.normal;
         if (any_tangents) out[j].tangent += M(Index(f), j) * d.tangent;
       }
-      if (i < measured && f == (std::size_t(F) <= kMeasuredFrames ? i : i * (std::size_t(F) - 1) / (kMeasuredFrames - 1)))
-        frame_deltas.push_back(std::move(d)), ++i;
-      diag.progress("write targets", long(f + 1), long(F));
-    }
+      if (keep) frame_deltas.push_back(std::move(d)), ++i;
+      return true;
+    });
     deltas = std::move(out);
     stats.basis_size = int(T);
     stats.basis_error = diag_len > 0 ? basis.error / diag_len : 0;
@@ -529,8 +610,8 @@ void weights_tracks(GltfBuild& b) {
       if (coefficients.size()) {
         w.values = coefficients.middleRows(Index(offset), n);
       } else {
-        w.values.setZero(n, T);
-        for (Index i = 0; i < n; ++i) w.values(i, Index(offset) + i) = 1.0;
+        w.one_hot = Index(offset);
+        w.targets = T;
       }
       offset += c.times.size();
       tracks.push_back(std::move(w));
@@ -939,10 +1020,18 @@ void write_animations(GltfBuild& b) {
     Eigen::MatrixXd times(Index(w.times.size()), 1);
     for (std::size_t i = 0; i < w.times.size(); ++i) times(Index(i), 0) = w.times[i];
     const int input = bb.add_floats(times, TINYGLTF_TYPE_SCALAR, 0, true);
-    std::vector<float> values(std::size_t(w.values.size()));
-    for (Index r = 0; r < w.values.rows(); ++r)
-      for (Index c = 0; c < w.values.cols(); ++c) values[std::size_t(r * w.values.cols() + c)] = float(w.values(r, c));
-    DeltaResult output = bb.add_scalars(values, opt.sparse);
+    DeltaResult output;
+    if (w.one_hot >= 0) {
+      std::vector<std::pair<std::size_t, float>> ones;
+      for (std::size_t i = 0; i < w.times.size(); ++i)
+        ones.push_back({i * std::size_t(w.targets) + std::size_t(w.one_hot) + i, 1.0f});
+      output = bb.add_scalars(w.times.size() * std::size_t(w.targets), ones, opt.sparse);
+    } else {
+      std::vector<float> values(std::size_t(w.values.size()));
+      for (Index r = 0; r < w.values.rows(); ++r)
+        for (Index c = 0; c < w.values.cols(); ++c) values[std::size_t(r * w.values.cols() + c)] = float(w.values(r, c));
+      output = bb.add_scalars(values, opt.sparse);
+    }
     stats.sparse_accessors += output.sparse;
     for (auto& [om, info] : out_meshes) {
       tinygltf::AnimationSampler sampler;
@@ -1073,7 +1162,7 @@ std::size_t basis_bytes_saved(const GltfBuild& b) {
   // memory for long clips), the one-hot weights (one nonzero a key) counted
   std::vector<Eigen::MatrixXd> basis;
   std::size_t offset = 0, frames = 0;
-  const std::size_t F = b.shapes.size();
+  const std::size_t F = std::size_t(b.F);
   for (const OutputClip& c : b.content.clips) {
     const Index n = Index(c.times.size());
     frames += BufferBuilder::scalars_bytes(std::size_t(n) * F, std::size_t(n), b.opt.sparse);

@@ -6,6 +6,7 @@
 // hold (materials, textures, images, extensions, extras).
 
 #include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -46,6 +47,9 @@ struct WeightsTrack {
   Interpolation interpolation = Interpolation::Linear;
   std::vector<double> times;
   Eigen::MatrixXd values;  // rows: keys (x3 for CUBICSPLINE), cols: targets
+  // one target per frame: values is empty and key i plays target one_hot + i
+  // alone (of targets), so frames x frames weights are never held dense
+  Index one_hot = -1, targets = 0;
 };
 
 // A retargeted output mesh: the node that places it and its instances.
@@ -76,7 +80,13 @@ struct GltfBuild {
 
   // check_content
   Index V = 0;
-  std::vector<const Points*> shapes;  // one per target (frames mode: every frame)
+  std::vector<const Points*> shapes;  // targets mode: one per target
+  // frames mode: every frame, read a block at a time (read_frames), from
+  // OutputContent::frames or the clips' frames in memory (owned_frames)
+  const FrameSource* frames = nullptr;
+  std::unique_ptr<FrameSource> owned_frames;
+  Index F = 0;                        // frames (frames mode)
+  std::vector<std::size_t> clip_end;  // frames mode: per clip, the index after its last frame
   std::vector<std::string> names;     // target names
   std::vector<WeightsTrack> tracks;   // targets mode: the source's weights animations
   double diag_len = 0, zero_tol = 0;
@@ -99,6 +109,12 @@ struct GltfBuild {
   std::vector<int> skin_source;       // output skin -> Asset skin
   std::map<int, double> skin_scale;   // output skin index -> quantization scale
 };
+
+//! Frames mode: frames [first, first + out.size()) of all clips, each checked
+//! (vertex count, finite). \throw UsageError naming the clip and frame
+void read_frames(const GltfBuild& b, std::size_t first, std::vector<Points>& out);
+//! Frames read per block by the steps that visit every frame.
+constexpr std::size_t kWriteBlock = 64;
 
 //! Checks the instances against the Asset and the content against the mode;
 //! collects the target shapes, their names and (targets mode) weights tracks.

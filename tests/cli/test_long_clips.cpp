@@ -4,6 +4,8 @@
 
 #include <catch2/catch.hpp>
 
+#include <map>
+
 #include <nlohmann/json.hpp>
 
 #include "common/run_command.h"
@@ -121,4 +123,66 @@ TEST_CASE("long clips: an unknown --weights kind is a usage error, with no outpu
   CHECK(r.code == 2);
   CHECK(r.err.find("--weights") != std::string::npos);
   CHECK_FALSE(fs::exists(dir / "x.glb"));
+}
+
+namespace {
+
+// The files of a folder (name -> bytes).
+std::map<std::string, std::string> folder_files(const fs::path& dir) {
+  std::map<std::string, std::string> out;
+  for (const auto& e : fs::directory_iterator(dir)) out[e.path().filename().string()] = dtx::read_file(e.path().string());
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("long clips: streamed in blocks, the output is the one-block output byte for byte") {
+  // frames are sampled, transferred and spilled --block-frames at a time and
+  // the writer reads them back in its own blocks: neither may change a byte
+  const fs::path dir = dtx::test::fresh_dir("long-clips-blocks");
+  for (const std::string& mode : {std::string("--fps 50"), std::string("--fps 30 --max-error 0")}) {
+    INFO(mode);
+    const json one = retarget(dir, "one", mode + " --block-frames 100000 --frames-obj " + quote((dir / "one-obj").string()));
+    CHECK(one["counts"]["block_frames"] == one["counts"]["frames"]);
+    const std::string reference = dtx::read_file((dir / "one.glb").string());
+    const auto reference_obj = folder_files(dir / "one-obj");
+    REQUIRE(reference_obj.size() == one["counts"]["frames"].get<std::size_t>());
+    for (int block : {1, 7}) {
+      const std::string name = "block" + std::to_string(block);
+      const json r = retarget(dir, name, mode + " --block-frames " + std::to_string(block) + " --frames-obj " +
+                                             quote((dir / (name + "-obj")).string()));
+      // rounded up to the transfer's back-substitution block, and several blocks
+      CHECK(r["counts"]["block_frames"].get<int>() >= block);
+      CHECK(2 * r["counts"]["block_frames"].get<int>() < r["counts"]["frames"].get<int>());
+      CHECK(r["counts"]["output_bytes"] == one["counts"]["output_bytes"]);
+      CHECK(dtx::read_file((dir / (name + ".glb")).string()) == reference);
+      CHECK(folder_files(dir / (name + "-obj")) == reference_obj);
+    }
+  }
+  // the spilled frames leave nothing behind: only the outputs and reports
+  for (const auto& e : fs::directory_iterator(dir)) {
+    const std::string n = e.path().filename().string();
+    INFO(n);
+    CHECK((e.is_directory() || n.size() > 5));
+    CHECK(n.rfind(".dtx", 0) != 0);
+  }
+}
+
+TEST_CASE("long clips: a streamed run refused by the quality gate leaves no output and no frames") {
+  // the folds are known once every block is transferred: the OBJs written
+  // meanwhile are temporaries, removed with the folder made for them
+  const fs::path dir = dtx::test::fresh_dir("long-clips-gate"), failed = dtx::test::fresh_dir("long-clips-gate-failed");
+  const std::string src = quote(std::string(DTX_SOURCE_DIR) + "/samples/source.gltf");
+  const std::string report = (dir / "r.json").string();
+  REQUIRE(run(dtx_exe() + " -q retarget " + src + " " + src + " -o " + quote((dir / "x.glb").string()) +
+              " --report " + quote(report))
+              .code == 0);
+  const int folds = json::parse(dtx::read_file(report))["counts"]["target_flipped_triangles_max"].get<int>();
+  REQUIRE(folds > 0);
+  const auto r = run(dtx_exe() + " -q retarget " + src + " " + src + " -o " + quote((failed / "x.glb").string()) +
+                     " --block-frames 2 --frames-obj " + quote((failed / "obj").string()) + " --max-folds " +
+                     std::to_string(folds - 1));
+  INFO(r.err);
+  CHECK(r.code == 10);
+  CHECK(fs::is_empty(failed));
 }
