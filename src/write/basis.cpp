@@ -161,14 +161,16 @@ DeltaBasis fit_basis(const DeltaColumns& D, double max_error) {
       out.errors = {0.0};
       return out;
     }
-    // SVD of the small projection B = Q^T D
-    Eigen::BDCSVD<Eigen::MatrixXd> svd(DtQ.transpose(), Eigen::ComputeThinU);
+    // SVD of the small projection B = Q^T D, as the thin SVD of the tall
+    // B^T = D^T Q (its V is B's U): the wide B's own SVD allocated F x F
+    // (800 MB at 10 000 frames)
+    Eigen::BDCSVD<Eigen::MatrixXd> svd(DtQ, Eigen::ComputeThinV);
     const Eigen::VectorXd& s = svd.singularValues();
     rank = 0;
     while (rank < s.size() && s(rank) > 0 && s(rank) > s(0) * 1e-12) ++rank;
     rank = std::max<Eigen::Index>(rank, 1);
-    U = Q * svd.matrixU().leftCols(rank);
-    C = DtQ * svd.matrixU().leftCols(rank);  // = D^T U, the exact projection of every frame onto span U
+    U = Q * svd.matrixV().leftCols(rank);
+    C = DtQ * svd.matrixV().leftCols(rank);  // = D^T U, the exact projection of every frame onto span U
     errors = scan_errors(D, norm2, U, C, max_error);
     const bool hit = errors.back() <= max_error;
     // the top singular vectors are accurate only with some oversampling

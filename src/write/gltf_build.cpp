@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include <Eigen/QR>
+#include <Eigen/SVD>
 
 #include "dtx/error.h"
 #include "dtx/version.h"
@@ -475,6 +476,20 @@ class FrameDeltas : public DeltaColumns {
   mutable std::vector<Points> block_;
 };
 
+// pinv(C)^T of a tall F by T matrix, from its thin SVD: U S^+ V^T, singular
+// values below Eigen's rank threshold (the largest times F epsilon) dropped.
+// (CompleteOrthogonalDecomposition::pseudoInverse forms an F x F matrix:
+// 800 MB at 10 000 frames.)
+Eigen::MatrixXd pinv_transpose(const Eigen::MatrixXd& C) {
+  const Eigen::BDCSVD<Eigen::MatrixXd> svd(C, Eigen::ComputeThinU | Eigen::ComputeThinV);
+  const Eigen::VectorXd& s = svd.singularValues();
+  const double cut = s.size() ? s(0) * double(std::max(C.rows(), C.cols())) * Eigen::NumTraits<double>::epsilon() : 0;
+  Eigen::VectorXd inv = Eigen::VectorXd::Zero(s.size());
+  for (Index i = 0; i < s.size(); ++i)
+    if (s(i) > cut) inv(i) = 1.0 / s(i);
+  return svd.matrixU() * inv.asDiagonal() * svd.matrixV().transpose();
+}
+
 // bytes_saved encodes at most this many per-frame targets, evenly spread, and scales the figure
 constexpr std::size_t kMeasuredFrames = 256;
 
@@ -546,7 +561,7 @@ void fit_delta_basis(GltfBuild& b) {
     // normals/tangents: least-squares combination of the per-frame deltas
     // with the same coefficients, M = pinv(C)^T (the offset's column of ones
     // may be close to the span of the others: no normal equations)
-    const Eigen::MatrixXd M = coefficients.completeOrthogonalDecomposition().pseudoInverse().transpose();
+    const Eigen::MatrixXd M = pinv_transpose(coefficients);
     std::vector<TargetDeltas> out(T);
     for (Index j = 0; j < T; ++j) {
       TargetDeltas& t = out[j];
