@@ -3,9 +3,11 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <exception>
 #include <optional>
 #include <set>
 #include <sstream>
+#include <thread>
 
 #include <Eigen/QR>
 #include <Eigen/SVD>
@@ -426,16 +428,41 @@ std::optional<NormalRotator> normal_rotator(const GltfBuild& b) {
   return rotator;
 }
 
-// Calls fn(f, frame) for every frame in order, read kWriteBlock at a time.
-template <class Fn>
-void for_frames(const GltfBuild& b, Fn&& fn) {
+// Calls fn(f, deltas of frame f) in frame order for the frames f that
+// need(f) selects, until fn returns false. The frames are read kWriteBlock at
+// a time and their deltas (the costly part: the normals' rotations) made on
+// every core; each frame's alone, so the result does not depend on the cores.
+template <class Need, class Fn>
+void for_frame_deltas(const GltfBuild& b, const NormalRotator* r, Need&& need, Fn&& fn) {
   std::vector<Points> block;
+  std::vector<TargetDeltas> d;
+  std::vector<std::size_t> todo;
+  const std::size_t threads = std::max(1u, std::thread::hardware_concurrency());
   for (std::size_t at = 0; at < std::size_t(b.F); at += block.size()) {
     Diagnostics::check_interrupt();
     block.resize(std::min(kWriteBlock, std::size_t(b.F) - at));
-    read_frames(b, at, block);
+    todo.clear();
     for (std::size_t i = 0; i < block.size(); ++i)
-      if (!fn(at + i, block[i])) return;
+      if (need(at + i)) todo.push_back(i);
+    if (!todo.empty()) read_frames(b, at, block);
+    d.assign(block.size(), TargetDeltas{});
+    const std::size_t n = std::max<std::size_t>(1, std::min(threads, todo.size()));
+    std::vector<std::exception_ptr> failed(n);
+    auto work = [&](std::size_t t) {
+      try {
+        for (std::size_t k = t; k < todo.size(); k += n) d[todo[k]] = deltas_of(b, r, block[todo[k]]);
+      } catch (...) {
+        failed[t] = std::current_exception();
+      }
+    };
+    std::vector<std::thread> pool;
+    for (std::size_t t = 1; t < n; ++t) pool.emplace_back(work, t);
+    work(0);
+    for (std::thread& th : pool) th.join();
+    for (const std::exception_ptr& e : failed)
+      if (e) std::rethrow_exception(e);
+    for (std::size_t i : todo)
+      if (!fn(at + i, std::move(d[i]))) return;
     b.diag.progress("write targets", long(at + block.size()), long(b.F));
   }
 }
@@ -449,8 +476,8 @@ void all_deltas(GltfBuild& b) {
     return;
   }
   b.deltas.reserve(std::size_t(b.F));
-  for_frames(b, [&](std::size_t, const Points& frame) {
-    b.deltas.push_back(deltas_of(b, r, frame));
+  for_frame_deltas(b, r, [](std::size_t) { return true; }, [&](std::size_t, TargetDeltas&& d) {
+    b.deltas.push_back(std::move(d));
     return true;
   });
 }
@@ -582,19 +609,18 @@ void fit_delta_basis(GltfBuild& b) {
     // target's, a few frames kept to measure bytes_saved
     const std::optional<NormalRotator> rotator = normal_rotator(b);
     const std::size_t measured = std::min(std::size_t(F), kMeasuredFrames);
-    std::size_t i = 0;
-    for_frames(b, [&](std::size_t f, const Points& frame) {
-      if (!any_normals && !any_tangents && i == measured) return false;
-      const bool keep =
-          i < measured && f == (std::size_t(F) <= kMeasuredFrames ? i : i * (std::size_t(F) - 1) / (kMeasuredFrames - 1));
-      if (!any_normals && !any_tangents && !keep) return true;  // only the kept frames' deltas are needed
-      TargetDeltas d = deltas_of(b, rotator ? &*rotator : nullptr, frame);
+    std::vector<bool> kept(std::size_t(F), false);  // the frames kept, evenly spread
+    for (std::size_t i = 0; i < measured; ++i)
+      kept[std::size_t(F) <= kMeasuredFrames ? i : i * (std::size_t(F) - 1) / (kMeasuredFrames - 1)] = true;
+    // without normals or tangents only the kept frames' deltas are needed
+    const auto need = [&](std::size_t f) { return any_normals || any_tangents || kept[f]; };
+    for_frame_deltas(b, rotator ? &*rotator : nullptr, need, [&](std::size_t f, TargetDeltas&& d) {
       for (Index j = 0; j < T; ++j) {
         if (any_normals) out[j].normal += M(Index(f), j) * d.normal;
         if (any_tangents) out[j].tangent += M(Index(f), j) * d.tangent;
       }
-      if (keep) frame_deltas.push_back(std::move(d)), ++i;
-      return true;
+      if (kept[f]) frame_deltas.push_back(std::move(d));
+      return any_normals || any_tangents || frame_deltas.size() < measured;
     });
     deltas = std::move(out);
     stats.basis_size = int(T);
