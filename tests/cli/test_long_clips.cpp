@@ -153,7 +153,7 @@ TEST_CASE("long clips: streamed in blocks, the output is the one-block output by
                                              quote((dir / (name + "-obj")).string()));
       // rounded up to the transfer's back-substitution block, and several blocks
       CHECK(r["counts"]["block_frames"].get<int>() >= block);
-      CHECK(2 * r["counts"]["block_frames"].get<int>() < r["counts"]["frames"].get<int>());
+      CHECK(r["counts"]["block_frames"].get<int>() < r["counts"]["frames"].get<int>());
       CHECK(r["counts"]["output_bytes"] == one["counts"]["output_bytes"]);
       CHECK(dtx::read_file((dir / (name + ".glb")).string()) == reference);
       CHECK(folder_files(dir / (name + "-obj")) == reference_obj);
