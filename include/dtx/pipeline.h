@@ -36,7 +36,7 @@ enum class BasisWeights {
 inline constexpr long kBasisFrames = 64;
 inline constexpr double kDefaultBasisError = 1e-4;
 //! Frames a block of the streamed pipeline holds (RetargetSettings::block_frames).
-inline constexpr int kDefaultBlockFrames = 128;
+inline constexpr int kDefaultBlockFrames = 64;
 
 //! Options of one retarget job, named as the `dtx retarget` flags are (the
 //! batch manifest uses the same names without the leading dashes). Each

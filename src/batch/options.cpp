@@ -86,7 +86,7 @@ std::vector<OptionSpec> make_table() {
                "diagonal"},
       {.key = "block-frames", .flag = "--block-frames", .type = T::Integer, .field = &S::block_frames,
        .help = "frames sampled, transferred and spilled to a temporary file per block (memory of one block; the "
-               "output does not depend on it), rounded up to a multiple of the solver's 32; default 128"},
+               "output does not depend on it), rounded up to a multiple of the solver's 32; default 64"},
       {.key = "max-folds", .flag = "--max-folds", .type = T::Integer, .field = &S::max_folds,
        .help = "fail (exit 10, no output) when a transferred frame folds more target triangles than this"},
   };

@@ -247,7 +247,7 @@ ClipSelection select_clips(const RetargetSettings& s, const Side& src) {
 // per frame, each frame's double deltas (positions, normals), their floats and
 // the buffer's copy, and in frames mode frames x frames weights (doubles and
 // floats); with a basis (the default beyond kBasisFrames frames) a few frames
-// x basis-size matrices (counted as 256 columns) and 256 frames' deltas. The
+// x basis-size matrices (counted as 256 columns) and 64 frames' deltas. The
 // spill needs the frames' doubles on disk.
 void check_frame_budget(const RetargetSettings& s, const Side& src, const Side& tgt, double budget) {
   const double frames = frame_count_bound(s, src);
@@ -255,7 +255,7 @@ void check_frame_budget(const RetargetSettings& s, const Side& src, const Side& 
   const bool targets = s.mode == OutputMode::Targets;
   const bool basis = !targets && (s.max_error > 0 || (s.max_error < 0 && frames > double(kBasisFrames)));
   const double block = std::min(frames, double(block_frames(s))) * (vs + 2 * vt) * 3 * sizeof(double) +
-                       (basis ? std::min(frames, 256.0) * vt * 72.0 : 0.0);
+                       (basis ? std::min(frames, 64.0) * vt * 72.0 : 0.0);
   const double per = basis ? 4 * 256 * sizeof(double) : vt * 96.0;  // bytes a frame
   const double square = basis || targets ? 0.0 : 12.0;                // bytes a frame^2
   const double need = block + frames * per + square * frames * frames;

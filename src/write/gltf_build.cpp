@@ -518,7 +518,7 @@ Eigen::MatrixXd pinv_transpose(const Eigen::MatrixXd& C) {
 }
 
 // bytes_saved encodes at most this many per-frame targets, evenly spread, and scales the figure
-constexpr std::size_t kMeasuredFrames = 256;
+constexpr std::size_t kMeasuredFrames = 64;
 
 }  // namespace
 

@@ -96,7 +96,7 @@ struct GltfBuild {
   Eigen::MatrixX3d rest_normals;  // world rest normals, SceneMesh order
   // compute_deltas, fit_delta_basis, weights_tracks
   std::vector<TargetDeltas> deltas;        // one per written target
-  std::vector<TargetDeltas> frame_deltas;  // with a basis: up to 256 of the per-frame deltas it replaced, evenly spread (bytes_saved)
+  std::vector<TargetDeltas> frame_deltas;  // with a basis: up to 64 of the per-frame deltas it replaced, evenly spread (bytes_saved)
   Eigen::MatrixXd coefficients;            // frames by targets (basis); empty: one target per frame
   bool basis_offset = false;               // nonnegative weights: the last basis target is the offset (weight 1)
   Index T = 0;                             // targets written per retargeted mesh

@@ -656,3 +656,48 @@ TEST_CASE("write_gltf is atomic and checks its content", "[write]") {
   for (const auto& e : fs::directory_iterator(dir))
     CHECK(e.path().filename().string().find(".tmp-") == std::string::npos);
 }
+
+namespace {
+
+// Frames handed to the writer one block at a time (as the pipeline's spill
+// does), counting the frames read and the most read at once.
+class CountingFrames : public FrameSource {
+ public:
+  explicit CountingFrames(std::vector<Points> frames) : frames_(std::move(frames)) {}
+  std::size_t size() const override { return frames_.size(); }
+  void read(std::size_t first, std::vector<Points>& out) const override {
+    largest = std::max(largest, out.size());
+    for (std::size_t i = 0; i < out.size(); ++i) out[i] = frames_.at(first + i);
+  }
+  mutable std::size_t largest = 0;
+
+ private:
+  std::vector<Points> frames_;
+};
+
+}  // namespace
+
+TEST_CASE("Streamed frames (OutputContent::frames) give the bytes of the same frames in memory", "[write][gltf]") {
+  const Loaded l = load(gltf_asset("CesiumMan/CesiumMan.gltf"));
+  const OutputContent in_memory = own_clips(l);
+  OutputContent streamed = in_memory;
+  const CountingFrames frames(streamed.clips[0].frames);
+  streamed.clips[0].frames.clear();
+  streamed.frames = &frames;
+  for (double max_error : {0.0, 1e-4}) {
+    INFO("max_error " << max_error);
+    WriteOptions opt;
+    opt.max_error = max_error;
+    Diagnostics d;
+    const std::string a = gltf_bytes(l.asset, l.scene, in_memory, opt, true, d);
+    frames.largest = 0;
+    const std::string b = gltf_bytes(l.asset, l.scene, streamed, opt, true, d);
+    CHECK(a == b);
+    CHECK(frames.largest > 0);
+    CHECK(frames.largest <= 64);  // never the whole clip at once
+  }
+  // the clips' times must count the frames the source gives
+  streamed.clips[0].times.pop_back();
+  Diagnostics d;
+  CHECK_THROWS_AS(gltf_bytes(l.asset, l.scene, streamed, WriteOptions{}, true, d), UsageError);
+}
