@@ -117,10 +117,16 @@ TEST_CASE("hostile CLI: the memory budget refuses before allocating, exit 11 nam
   CHECK(r.code == 11);
   CHECK_THAT(r.err, Contains("source.gltf") && Contains("memory budget") && Contains("64 KiB"));
   CHECK(!fs::exists(d / "o.glb"));
-  // frames: --fps 100000 on a clip of seconds is millions of frames, capped from the memory they need
-  r = run(retarget(quote(kSource) + " " + quote(kTarget) + " -o " + quote((d / "o.glb").string()) + " --fps 100000"));
-  CHECK(r.code == 11);
-  CHECK_THAT(r.err, Contains("frames") && Contains("--max-memory") && Contains("frames fit"));
+  // frames: --fps 100000 on a clip of 2 s is 200 002 frames, capped from the memory they need: with
+  // one target per frame the writer holds them all (frames^2 weights bound: far above the default
+  // budget); streamed into the default basis they take a few KiB each (1.5 GiB: above 256 MiB)
+  for (const std::string& options : {std::string(" --max-error 0"), std::string(" --max-memory 256M")}) {
+    INFO(options);
+    r = run(retarget(quote(kSource) + " " + quote(kTarget) + " -o " + quote((d / "o.glb").string()) + " --fps 100000" +
+                     options));
+    CHECK(r.code == 11);
+    CHECK_THAT(r.err, Contains("frames") && Contains("--max-memory") && Contains("frames fit"));
+  }
   r = run(dtx_exe() + " inspect " + quote(kTarget) + " --max-memory 1K");
   CHECK(r.code == 11);
   r = run(retarget(quote(kSource) + " " + quote(kTarget) + " -o " + quote((d / "o.glb").string()) + " --max-memory lots"));
