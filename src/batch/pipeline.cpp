@@ -122,12 +122,12 @@ RunReport retarget(const RetargetSettings& s, Diagnostics& diag, SharedWork* sha
 
   const auto engine = detail::factor_transfer(s, sides, corr, *shared, diag, report);
   report.time("factor", sw.lap());
-  // sample -> transfer -> spill (and the OBJs' temporaries), a block at a time
+  // sample -> transfer -> spill, a block at a time
   detail::Transferred t = detail::transfer_frames(s, *engine, sides, frames, diag, report);
   sw.lap();
 
-  detail::check_folds(s, sides.target, t.folds, diag);  // before anything is committed
-  if (t.objs) t.objs->commit(report);
+  detail::check_folds(s, sides.target, t.folds, diag);  // before anything is written
+  detail::write_frames_obj(s, sides.target, frames, t.spill.get(), report);
   detail::write_output(s, sides.target, std::move(frames), t.spill.get(), diag, report);
   report.time("write", sw.lap());
   return report;

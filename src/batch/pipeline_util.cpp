@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cstdio>
-#include <fstream>
 
 #include "dtx/atomic_file.h"
 #include "dtx/error.h"
@@ -24,7 +23,7 @@ bool is_static_mesh(const std::string& path) {
   return e == "obj" || e == "ply" || e == "off" || e == "stl";
 }
 
-std::string obj_text(const Points& V, const Triangles& F) {
+void write_obj(const std::string& path, const Points& V, const Triangles& F) {
   std::string s;
   s.reserve(static_cast<std::size_t>(V.rows()) * 40 + F.rows() * 24);
   char line[128];
@@ -36,18 +35,7 @@ std::string obj_text(const Points& V, const Triangles& F) {
     std::snprintf(line, sizeof line, "f %d %d %d\n", F(f, 0) + 1, F(f, 1) + 1, F(f, 2) + 1);
     s += line;
   }
-  return s;
-}
-
-void write_file(const std::string& path, const std::string& bytes) {
-  std::ofstream f(path, std::ios::binary | std::ios::trunc);
-  f.write(bytes.data(), std::streamsize(bytes.size()));
-  f.close();
-  if (!f) throw WriteError(path + ": cannot write " + std::to_string(bytes.size()) + " bytes");
-}
-
-void write_obj(const std::string& path, const Points& V, const Triangles& F) {
-  write_file_atomic(path, obj_text(V, F));
+  write_file_atomic(path, s);
 }
 
 }  // namespace dtx::detail

@@ -27,10 +27,6 @@ class Stopwatch {
 std::string extension(const std::string& path);
 bool is_static_mesh(const std::string& path);
 
-//! An OBJ of positions and triangles (1-based).
-std::string obj_text(const Points& V, const Triangles& F);
-//! Writes bytes to path (not atomically: a temporary's). \throw WriteError
-void write_file(const std::string& path, const std::string& bytes);
 //! Writes an OBJ of positions and triangles (1-based), atomically.
 void write_obj(const std::string& path, const Points& V, const Triangles& F);
 

@@ -466,51 +466,46 @@ long Frames::count() const {
   return n;
 }
 
-ObjFrames::ObjFrames(const RetargetSettings& s, const Side& target, long frames) : s_(s), target_(target) {
-  width_ = std::max<std::size_t>(4, std::to_string(frames).size());
+void write_frames_obj(const RetargetSettings& s, const Side& tgt, const Frames& fr, const FrameSpill* spill,
+                      RunReport& report) {
+  if (s.frames_obj.empty()) return;
   std::error_code ec;
-  made_folder_ = !fs::exists(s.frames_obj, ec);
   fs::create_directories(s.frames_obj, ec);
   if (ec) throw WriteError(s.frames_obj + ": cannot create folder: " + ec.message());
-}
-
-ObjFrames::~ObjFrames() {
-  if (committed_) return;
-  files_.clear();  // removes the temporaries
-  std::error_code ec;
-  if (made_folder_ && fs::is_empty(s_.frames_obj, ec)) fs::remove(s_.frames_obj, ec);
-}
-
-void ObjFrames::add(const Points& frame) {
-  const std::string n = std::to_string(names_.size());
-  const std::string name = "frame_" + std::string(width_ - std::min(width_, n.size()), '0') + n + ".obj";
-  auto file = std::make_unique<AtomicFile>((fs::path(s_.frames_obj) / name).string());
-  write_file(file->temp_path(), obj_text(frame, target_.scene.mesh.F));
-  files_.push_back(std::move(file));
-  names_.push_back(name);
-}
-
-void ObjFrames::commit(RunReport& report) {
-  for (auto& f : files_) f->commit();
-  remove_stale_frames(s_.frames_obj, names_);  // an earlier, longer run's frames
-  committed_ = true;
-  report.outputs.push_back(s_.frames_obj);
+  const std::size_t total = std::size_t(fr.count());
+  const std::size_t width = std::max<std::size_t>(4, std::to_string(total).size());
+  std::vector<std::string> names;
+  auto write = [&](const Points& frame) {
+    const std::string n = std::to_string(names.size());
+    const std::string name = "frame_" + std::string(width - std::min(width, n.size()), '0') + n + ".obj";
+    write_obj((fs::path(s.frames_obj) / name).string(), frame, tgt.scene.mesh.F);
+    names.push_back(name);
+  };
+  if (fr.targets_mode) {
+    for (const Points& p : fr.target_poses) write(p);
+  } else {
+    std::vector<Points> block;
+    for (std::size_t at = 0; at < total; at += block.size()) {
+      Diagnostics::check_interrupt();
+      block.resize(std::min<std::size_t>(64, total - at));
+      spill->read(at, block);
+      for (const Points& p : block) write(p);
+    }
+  }
+  remove_stale_frames(s.frames_obj, names);  // an earlier, longer run's frames
+  report.outputs.push_back(s.frames_obj);
 }
 
 Transferred transfer_frames(const RetargetSettings& s, const DeformationTransfer& engine, const Sides& sides,
                             Frames& fr, Diagnostics& diag, RunReport& report) {
   Transferred t;
   const long total = fr.count();
-  if (!s.frames_obj.empty()) t.objs = std::make_unique<ObjFrames>(s, sides.target, total);
   BlockTransfer transfer(engine, sides);
-  double sample_s = 0, transfer_s = 0, obj_s = 0;
+  double sample_s = 0, transfer_s = 0;
   Stopwatch sw;
   if (fr.targets_mode) {
     transfer(fr.target_poses, diag);
     transfer_s = sw.lap();
-    if (t.objs)
-      for (const Points& p : fr.target_poses) t.objs->add(p);
-    obj_s = sw.lap();
   } else {
     t.spill = std::make_unique<FrameSpill>(spill_folder(s), sides.target.scene.mesh.V.rows());
     const std::size_t block = std::size_t(stream_block(s, engine));
@@ -525,9 +520,6 @@ Transferred transfer_frames(const RetargetSettings& s, const DeformationTransfer
         transfer(poses, diag);
         for (const Points& p : poses) t.spill->append(p);
         transfer_s += sw.lap();
-        if (t.objs)
-          for (const Points& p : poses) t.objs->add(p);
-        obj_s += sw.lap();
         done += long(poses.size());
         diag.progress("transfer", done, total);
       }
@@ -536,7 +528,6 @@ Transferred transfer_frames(const RetargetSettings& s, const DeformationTransfer
   t.folds = transfer.folds;
   report.time("sample", sample_s);
   report.time("transfer", transfer_s);
-  if (t.objs) report.time("frames obj", obj_s);
   report.counts["frames"] = total;
   report.counts["block_frames"] = fr.targets_mode ? total : std::min(total, stream_block(s, engine));
   report.counts["source_flipped_triangles_max"] = t.folds.source;

@@ -16,7 +16,6 @@
 
 #include "frame_spill.h"
 #include "pipeline_util.h"
-#include "dtx/atomic_file.h"
 #include "dtx/correspond.h"
 #include "dtx/correspondence.h"
 #include "dtx/pipeline.h"
@@ -145,39 +144,18 @@ struct Folds {
   int source = 0, target = 0;
 };
 
-// --frames-obj: each transferred frame's OBJ written to a temporary as it is
-// made, all renamed into place by commit() (after the quality gate); removed
-// (and the folder, when made here and left empty) otherwise.
-class ObjFrames {
- public:
-  ObjFrames(const RetargetSettings& s, const Side& target, long frames);
-  ~ObjFrames();
-  ObjFrames(const ObjFrames&) = delete;
-  void add(const Points& frame);
-  void commit(RunReport& report);
-
- private:
-  const RetargetSettings& s_;
-  const Side& target_;
-  std::size_t width_ = 4;
-  bool made_folder_ = false, committed_ = false;
-  std::vector<std::string> names_;
-  std::vector<std::unique_ptr<AtomicFile>> files_;
-};
-
 // What streaming the frames through the transfer left: the transferred
-// frames (frames mode: spilled, targets mode: in Frames::target_poses), their
-// OBJs (not yet committed) and the folds.
+// frames (frames mode: spilled, targets mode: in Frames::target_poses) and
+// the folds.
 struct Transferred {
   Folds folds;
   std::unique_ptr<FrameSpill> spill;
-  std::unique_ptr<ObjFrames> objs;
 };
 
 // Frames (or morph targets) through the transfer a block of
 // RetargetSettings::block_frames at a time: sample (or read) the block,
-// weld, solve, count folds, unweld, then spill it (frames mode) and write its
-// OBJs. Peak memory is one block whatever the clip's length.
+// weld, solve, count folds, unweld, then spill it (frames mode). Peak memory
+// is one block whatever the clip's length.
 Transferred transfer_frames(const RetargetSettings& s, const DeformationTransfer& engine, const Sides& sides,
                             Frames& frames, Diagnostics& diag, RunReport& report);
 
@@ -190,6 +168,11 @@ void check_folds(const RetargetSettings& s, const Side& target, const Folds& fol
 
 // --- write ------------------------------------------------------------------
 
+// --frames-obj: one OBJ per transferred frame (atomic each), read back from
+// the spill a block at a time; after the quality gate, so a refused run
+// writes none.
+void write_frames_obj(const RetargetSettings& s, const Side& target, const Frames& frames, const FrameSpill* spill,
+                      RunReport& report);
 // The glTF output, from the spilled frames (frames mode) or the targets.
 void write_output(const RetargetSettings& s, const Side& target, Frames&& frames, const FrameSpill* spill,
                   Diagnostics& diag, RunReport& report);

@@ -169,8 +169,8 @@ TEST_CASE("long clips: streamed in blocks, the output is the one-block output by
 }
 
 TEST_CASE("long clips: a streamed run refused by the quality gate leaves no output and no frames") {
-  // the folds are known once every block is transferred: the OBJs written
-  // meanwhile are temporaries, removed with the folder made for them
+  // the folds are known once every block is transferred: nothing, not even
+  // the OBJ frames' folder, may be written before
   const fs::path dir = dtx::test::fresh_dir("long-clips-gate"), failed = dtx::test::fresh_dir("long-clips-gate-failed");
   const std::string src = quote(std::string(DTX_SOURCE_DIR) + "/samples/source.gltf");
   const std::string report = (dir / "r.json").string();
