@@ -492,9 +492,14 @@ class FrameDeltas : public DeltaColumns {
   void read(Index first, Eigen::Ref<Eigen::MatrixXd> out) const override {
     block_.resize(std::size_t(out.cols()));
     read_frames(b_, std::size_t(first), block_);
+    const Points& rest = b_.sm.mesh.V;
     for (Index f = 0; f < out.cols(); ++f) {
-      const Points d = block_[std::size_t(f)] - b_.sm.mesh.V;
-      for (Index v = 0; v < b_.V; ++v) out.block(3 * v, f, 3, 1) = d.row(v).transpose();
+      const Points& p = block_[std::size_t(f)];
+      double* col = out.col(f).data();
+      for (Index c = 0; c < 3; ++c) {
+        const double *a = p.col(c).data(), *r = rest.col(c).data();
+        for (Index v = 0; v < b_.V; ++v) col[3 * v + c] = a[v] - r[v];
+      }
     }
   }
 
