@@ -14,11 +14,13 @@
 #include <string>
 #include <vector>
 
+#include "frame_spill.h"
 #include "pipeline_util.h"
 #include "dtx/correspond.h"
 #include "dtx/correspondence.h"
 #include "dtx/pipeline.h"
 #include "dtx/transfer.h"
+#include "dtx/sample.h"
 #include "dtx/write.h"
 
 namespace dtx {
@@ -91,16 +93,23 @@ void check_frame_budget(const RetargetSettings& s, const Side& src, const Side& 
 // --- sample -----------------------------------------------------------------
 
 struct Frames {
-  std::vector<OutputClip> clips;             // frames mode: source-layout positions, replaced by target's
+  // frames mode: the clips' names and times; their frames are made a block at
+  // a time by stream_frames, from the samplers or the pose files
+  std::vector<OutputClip> clips;
+  std::vector<ClipSampler> samplers;       // sampled clips, one per clip
+  std::vector<std::string> pose_files;     // --source-frames: one clip, one file a frame
   std::vector<std::string> target_names;     // targets mode
   std::vector<Points> target_poses;          // targets mode: source poses, then transferred
   std::vector<Animation> weight_animations;  // targets mode: the source's weights clips
   std::vector<double> default_weights;       // targets mode: the source mesh's mesh.weights
   bool targets_mode = false;
+  //! Frames (targets mode: morph targets) to transfer.
+  long count() const;
 };
 
-// The posed source frames: --source-frames, the morph targets one at a time
-// (targets mode), or the sampled clips. Checks their key times.
+// The posed source frames' plan: --source-frames, the morph targets one at a
+// time (targets mode, posed here), or the sampled clips (their samplers).
+// Checks their key times.
 Frames sample_frames(const RetargetSettings& s, const Side& src, const ClipSelection& clips, Diagnostics& diag,
                      RunReport& report);
 
@@ -135,9 +144,20 @@ struct Folds {
   int source = 0, target = 0;
 };
 
-// Replaces the frames' (or morph targets') source positions by the target's.
-Folds transfer_frames(const DeformationTransfer& engine, const Sides& sides, Frames& frames, Diagnostics& diag,
-                      RunReport& report);
+// What streaming the frames through the transfer left: the transferred
+// frames (frames mode: spilled, targets mode: in Frames::target_poses) and
+// the folds.
+struct Transferred {
+  Folds folds;
+  std::unique_ptr<FrameSpill> spill;
+};
+
+// Frames (or morph targets) through the transfer a block of
+// RetargetSettings::block_frames at a time: sample (or read) the block,
+// weld, solve, count folds, unweld, then spill it (frames mode). Peak memory
+// is one block whatever the clip's length.
+Transferred transfer_frames(const RetargetSettings& s, const DeformationTransfer& engine, const Sides& sides,
+                            Frames& frames, Diagnostics& diag, RunReport& report);
 
 // --- quality gate -----------------------------------------------------------
 
@@ -148,10 +168,13 @@ void check_folds(const RetargetSettings& s, const Side& target, const Folds& fol
 
 // --- write ------------------------------------------------------------------
 
-// --frames-obj: one OBJ per transferred frame.
-void write_frames_obj(const RetargetSettings& s, const Side& target, const Frames& frames, RunReport& report);
-// The glTF output; consumes the frames.
-void write_output(const RetargetSettings& s, const Side& target, Frames&& frames, Diagnostics& diag,
-                  RunReport& report);
+// --frames-obj: one OBJ per transferred frame (atomic each), read back from
+// the spill a block at a time; after the quality gate, so a refused run
+// writes none.
+void write_frames_obj(const RetargetSettings& s, const Side& target, const Frames& frames, const FrameSpill* spill,
+                      RunReport& report);
+// The glTF output, from the spilled frames (frames mode) or the targets.
+void write_output(const RetargetSettings& s, const Side& target, Frames&& frames, const FrameSpill* spill,
+                  Diagnostics& diag, RunReport& report);
 
 }  // namespace dtx::detail
