@@ -3,16 +3,15 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <exception>
 #include <optional>
 #include <set>
 #include <sstream>
-#include <thread>
 
 #include <Eigen/QR>
 #include <Eigen/SVD>
 
 #include "dtx/error.h"
+#include "dtx/parallel.h"
 #include "dtx/version.h"
 #include "gltf_document.h"
 #include "basis.h"
@@ -437,7 +436,7 @@ void for_frame_deltas(const GltfBuild& b, const NormalRotator* r, Need&& need, F
   std::vector<Points> block;
   std::vector<TargetDeltas> d;
   std::vector<std::size_t> todo;
-  const std::size_t threads = std::max(1u, std::thread::hardware_concurrency());
+  const int threads = detail::default_threads(0);
   for (std::size_t at = 0; at < std::size_t(b.F); at += block.size()) {
     Diagnostics::check_interrupt();
     block.resize(std::min(kWriteBlock, std::size_t(b.F) - at));
@@ -446,21 +445,8 @@ void for_frame_deltas(const GltfBuild& b, const NormalRotator* r, Need&& need, F
       if (need(at + i)) todo.push_back(i);
     if (!todo.empty()) read_frames(b, at, block);
     d.assign(block.size(), TargetDeltas{});
-    const std::size_t n = std::max<std::size_t>(1, std::min(threads, todo.size()));
-    std::vector<std::exception_ptr> failed(n);
-    auto work = [&](std::size_t t) {
-      try {
-        for (std::size_t k = t; k < todo.size(); k += n) d[todo[k]] = deltas_of(b, r, block[todo[k]]);
-      } catch (...) {
-        failed[t] = std::current_exception();
-      }
-    };
-    std::vector<std::thread> pool;
-    for (std::size_t t = 1; t < n; ++t) pool.emplace_back(work, t);
-    work(0);
-    for (std::thread& th : pool) th.join();
-    for (const std::exception_ptr& e : failed)
-      if (e) std::rethrow_exception(e);
+    detail::parallel_for_each(int(todo.size()), threads,
+                              [&](int k) { d[todo[std::size_t(k)]] = deltas_of(b, r, block[todo[std::size_t(k)]]); });
     for (std::size_t i : todo)
       if (!fn(at + i, std::move(d[i]))) return;
     b.diag.progress("write targets", long(at + block.size()), long(b.F));
