@@ -511,6 +511,32 @@ Eigen::MatrixXd pinv_transpose(const Eigen::MatrixXd& C) {
 // bytes_saved encodes at most this many per-frame targets, evenly spread, and scales the figure
 constexpr std::size_t kMeasuredFrames = 64;
 
+// A basis's normals and tangents are fitted on at most this many frames (or
+// 4 per basis target, if more): the normals pass rotates every vertex of each
+// frame it visits, most of a long clip's write time (docs/output.md).
+constexpr Index kNormalFrames = 128;
+
+// The frames that fit the basis targets' normals: every frame up to the
+// limit; beyond it, the frames a column-pivoted QR of C^T ranks first (so the
+// coefficients restricted to them keep their rank), then evenly spread ones.
+// Sorted.
+std::vector<Index> normal_frames(const Eigen::MatrixXd& C) {
+  const Index F = C.rows(), T = C.cols(), m = std::min(F, std::max(kNormalFrames, 4 * T));
+  std::vector<Index> out;
+  if (m == F) {
+    for (Index f = 0; f < F; ++f) out.push_back(f);
+    return out;
+  }
+  std::vector<char> in(std::size_t(F), 0);
+  const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(C.transpose());
+  for (Index i = 0; i < std::min(T, qr.rank()); ++i) in[std::size_t(qr.colsPermutation().indices()(i))] = 1;
+  for (Index i = 0; Index(std::count(in.begin(), in.end(), 1)) < m && i < F; ++i)
+    in[std::size_t(i * (F - 1) / std::max<Index>(1, m - 1))] = 1;
+  for (Index f = 0; f < F && Index(out.size()) < m; ++f)
+    if (in[std::size_t(f)]) out.push_back(f);
+  return out;
+}
+
 }  // namespace
 
 void compute_deltas(GltfBuild& b) {
@@ -579,7 +605,14 @@ void fit_delta_basis(GltfBuild& b) {
     // normals/tangents: least-squares combination of the per-frame deltas
     // with the same coefficients, M = pinv(C)^T (the offset's column of ones
     // may be close to the span of the others: no normal equations)
-    const Eigen::MatrixXd M = pinv_transpose(coefficients);
+    const std::vector<Index> fit = normal_frames(coefficients);
+    std::vector<Index> fit_row(std::size_t(F), -1);  // row of M of each fitting frame
+    Eigen::MatrixXd C_fit(Index(fit.size()), T);
+    for (std::size_t i = 0; i < fit.size(); ++i) {
+      fit_row[std::size_t(fit[i])] = Index(i);
+      C_fit.row(Index(i)) = coefficients.row(fit[i]);
+    }
+    const Eigen::MatrixXd M = pinv_transpose(C_fit);
     std::vector<TargetDeltas> out(T);
     for (Index j = 0; j < T; ++j) {
       TargetDeltas& t = out[j];
@@ -603,15 +636,16 @@ void fit_delta_basis(GltfBuild& b) {
     std::vector<bool> kept(std::size_t(F), false);  // the frames kept, evenly spread
     for (std::size_t i = 0; i < measured; ++i)
       kept[std::size_t(F) <= kMeasuredFrames ? i : i * (std::size_t(F) - 1) / (kMeasuredFrames - 1)] = true;
-    // without normals or tangents only the kept frames' deltas are needed
-    const auto need = [&](std::size_t f) { return any_normals || any_tangents || kept[f]; };
+    // the normals' fitting frames (with normals or tangents) and the kept ones
+    const auto need = [&](std::size_t f) { return ((any_normals || any_tangents) && fit_row[f] >= 0) || kept[f]; };
     for_frame_deltas(b, rotator ? &*rotator : nullptr, need, [&](std::size_t f, TargetDeltas&& d) {
-      for (Index j = 0; j < T; ++j) {
-        if (any_normals) out[j].normal += M(Index(f), j) * d.normal;
-        if (any_tangents) out[j].tangent += M(Index(f), j) * d.tangent;
-      }
+      if (const Index r = fit_row[f]; r >= 0)
+        for (Index j = 0; j < T; ++j) {
+          if (any_normals) out[j].normal += M(r, j) * d.normal;
+          if (any_tangents) out[j].tangent += M(r, j) * d.tangent;
+        }
       if (kept[f]) frame_deltas.push_back(std::move(d));
-      return any_normals || any_tangents || frame_deltas.size() < measured;
+      return true;
     });
     deltas = std::move(out);
     stats.basis_size = int(T);
