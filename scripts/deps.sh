@@ -4,7 +4,7 @@ set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 pkgs=(build-essential cmake ccache pkg-config libtinygltf-dev libeigen3-dev libdraco-dev
       libopenmesh-dev libcli11-dev catch2 libsuitesparse-dev libopenblas-dev nlohmann-json3-dev
-      libnanoflann-dev libxxhash-dev libassimp-dev zlib1g-dev libpng-dev clang libclang-rt-14-dev python3 python3-jsonschema python3-yaml
+      libnanoflann-dev libxxhash-dev libcpp-httplib-dev chromium libassimp-dev zlib1g-dev libpng-dev clang libclang-rt-14-dev python3 python3-jsonschema python3-yaml
       nodejs npm)
 missing=()
 for p in "${pkgs[@]}"; do
@@ -21,7 +21,7 @@ if [ ${#missing[@]} -gt 0 ]; then
   apt-get update -qq
   apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 fi
-if [ "${DTX_NO_NPM:-0}" != 1 ] && [ ! -d "$here/tests/js/node_modules/gltf-validator" -o ! -d "$here/tests/js/node_modules/three" ]; then
+if [ "${DTX_NO_NPM:-0}" != 1 ] && [ ! -d "$here/tests/js/node_modules/gltf-validator" -o ! -d "$here/tests/js/node_modules/three" -o ! -d "$here/tests/js/node_modules/puppeteer-core" ]; then
   echo "deps: installing npm packages for tests/js" >&2
   (cd "$here/tests/js" && npm install --no-audit --no-fund --no-package-lock --loglevel=error >/dev/null)
 fi

@@ -17,7 +17,8 @@ std::string fraction(double x) {
 std::string how_to_make_markers(const RetargetSettings& s) {
   return "give --markers FILE: `dtx markers auto " + s.source + " " + s.target +
          " -o markers.json` pairs the skeletons' joints when both are skinned; otherwise pick pairs of the same body "
-         "points by hand (docs/markers.md) and check them with `dtx markers check`";
+         "points by hand in the browser with `dtx markers edit " + s.source + " " + s.target +
+         " -o markers.json` (docs/markers.md) and check them with `dtx markers check`";
 }
 
 }  // namespace

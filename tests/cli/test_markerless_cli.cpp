@@ -121,7 +121,7 @@ TEST_CASE("markerless: horse -> camel is refused, saying what was measured and w
                        quote(kSumner + "horse-poses/horse-01.obj") + markers + " -o " + quote(out));
     CHECK(r.code == 5);
     CHECK_THAT(r.err, Contains("do not overlap") && Contains("IoU") && Contains("--markers") &&
-                          Contains("dtx markers auto") && Contains("docs/markers.md"));
+                          Contains("dtx markers auto") && Contains("dtx markers edit") && Contains("docs/markers.md"));
     CHECK(!fs::exists(out));
   }
 }
