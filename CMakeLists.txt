@@ -56,6 +56,7 @@ find_package(assimp 5 REQUIRED)       # FBX and COLLADA reader (src/read/assimp_
 find_package(ZLIB REQUIRED)            # the FBX record tree's compressed arrays (src/read/assimp_fbx_tree.cpp)
 find_path(TINYGLTF_INCLUDE_DIR tiny_gltf.h REQUIRED)
 find_path(NANOFLANN_INCLUDE_DIR nanoflann.hpp REQUIRED)
+find_package(httplib REQUIRED)      # cmake/Findhttplib.cmake: cpp-httplib (libcpp-httplib-dev), the editor's server
 if(DTX_BUILD_CLI)
   find_package(CLI11 REQUIRED)
 endif()
@@ -146,6 +147,20 @@ dtx_stage(write DEPS gltf read sample core PRIVATE_INCLUDES ${TINYGLTF_INCLUDE_D
 dtx_stage(preview DEPS core PRIVATE_LIBS PNG::PNG)
 dtx_stage(batch HEADERS pipeline.h side.h options.h DEPS read prepare sample correspond transfer write preview json core
           PRIVATE_LIBS ${_json})
+# src/editor: the browser marker editor of `dtx markers edit`; its page and the
+# vendored three.js (src/editor/web) are assembled into the library (.incbin),
+# so an installed dtx serves them without the source tree.
+set(DTX_EDITOR_WEB_DIR ${CMAKE_CURRENT_SOURCE_DIR}/src/editor/web)
+dtx_stage(editor DEPS correspond prepare json core LIBS Threads::Threads
+          PRIVATE_LIBS httplib::httplib ${_json} DEFS DTX_EDITOR_WEB_DIR="${DTX_EDITOR_WEB_DIR}")
+file(GLOB_RECURSE _editor_web CONFIGURE_DEPENDS ${DTX_EDITOR_WEB_DIR}/*)
+add_custom_command(OUTPUT ${PROJECT_BINARY_DIR}/editor/editor_web_hash.h
+                   COMMAND ${CMAKE_COMMAND} -DOUT=${PROJECT_BINARY_DIR}/editor/editor_web_hash.h "-DFILES=${_editor_web}"
+                           -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/editor_web_hash.cmake
+                   DEPENDS ${_editor_web} ${CMAKE_CURRENT_SOURCE_DIR}/cmake/editor_web_hash.cmake VERBATIM)
+target_sources(dtx_editor PRIVATE ${PROJECT_BINARY_DIR}/editor/editor_web_hash.h)
+target_include_directories(dtx_editor PRIVATE ${PROJECT_BINARY_DIR}/editor)
+set_source_files_properties(src/editor/editor_assets.cpp PROPERTIES OBJECT_DEPENDS "${_editor_web}")
 
 # dtx::dtx: every stage and the umbrella header dtx/dtx.h.
 add_library(dtx INTERFACE)
@@ -153,7 +168,7 @@ add_library(dtx::dtx ALIAS dtx)
 target_sources(dtx INTERFACE FILE_SET HEADERS BASE_DIRS ${CMAKE_CURRENT_SOURCE_DIR}/include
                FILES ${CMAKE_CURRENT_SOURCE_DIR}/include/dtx/dtx.h)
 set(DTX_STAGE_TARGETS dtx_core dtx_gltf dtx_json dtx_read dtx_prepare dtx_sample dtx_correspond dtx_transfer dtx_write
-                      dtx_preview dtx_batch)
+                      dtx_preview dtx_batch dtx_editor)
 target_link_libraries(dtx INTERFACE ${DTX_STAGE_TARGETS})
 
 if(DTX_BUILD_CLI)
@@ -163,7 +178,7 @@ if(DTX_BUILD_CLI)
   set_target_properties(dtx_cli PROPERTIES OUTPUT_NAME dtx)
   target_include_directories(dtx_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src/cli)
   target_compile_options(dtx_cli PRIVATE ${DTX_WARNINGS})
-  set(_cli_deps batch correspond prepare sample read core)
+  set(_cli_deps batch editor correspond prepare sample read core)
   list(TRANSFORM _cli_deps PREPEND dtx_ OUTPUT_VARIABLE _deps)
   target_link_libraries(dtx_cli PRIVATE ${_deps} CLI11::CLI11 nlohmann_json::nlohmann_json)
   string(REPLACE ";" "\",\"" _d "${_cli_deps}")

@@ -24,4 +24,5 @@ write_basic_package_version_file(${PROJECT_BINARY_DIR}/dtxConfigVersion.cmake
                                  COMPATIBILITY SameMinorVersion)
 install(FILES ${PROJECT_BINARY_DIR}/dtxConfig.cmake ${PROJECT_BINARY_DIR}/dtxConfigVersion.cmake
               ${CMAKE_CURRENT_LIST_DIR}/FindCHOLMOD.cmake ${CMAKE_CURRENT_LIST_DIR}/Findxxhash.cmake
+              ${CMAKE_CURRENT_LIST_DIR}/Findhttplib.cmake
         DESTINATION ${DTX_INSTALL_CMAKEDIR} COMPONENT dtx_Development)

@@ -13,7 +13,7 @@ set(DTX_TEST_COMMON_DEFS
 add_test(NAME "tests: data carried in the repository" COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_data.sh ${PROJECT_SOURCE_DIR})
 
 # One test executable per stage folder: tests/<stage>/*.cpp -> test_<stage>.
-foreach(stage core read prepare sample transfer correspond write cli preview batch)
+foreach(stage core read prepare sample transfer correspond write cli preview batch editor)
   file(GLOB _tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${stage}/*.cpp)
   if(_tests)
     add_executable(test_${stage} ${_tests} $<TARGET_OBJECTS:dtx_test_main>)
@@ -31,6 +31,9 @@ foreach(stage core read prepare sample transfer correspond write cli preview bat
     if(stage STREQUAL "read")  # FBX ground truth poses its meshes (tests/read/test_fbx_*.cpp)
       target_link_libraries(test_read PRIVATE dtx_sample)
     endif()
+    if(stage STREQUAL "editor" OR stage STREQUAL "cli")  # HTTP clients of the marker editor
+      target_link_libraries(test_${stage} PRIVATE httplib::httplib)
+    endif()
     target_link_libraries(test_${stage} PRIVATE Catch2::Catch2 nlohmann_json::nlohmann_json)
     target_include_directories(test_${stage} PRIVATE ${PROJECT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR})
     target_compile_definitions(test_${stage} PRIVATE ${DTX_TEST_COMMON_DEFS})
@@ -38,3 +41,10 @@ foreach(stage core read prepare sample transfer correspond write cli preview bat
                          PROPERTIES TIMEOUT 600)
   endif()
 endforeach()
+
+# The marker editor in a real browser: Debian's chromium, headless, driven by
+# puppeteer-core (tests/js/package.json); the screenshot stays in the build folder.
+add_test(NAME "editor: dtx markers edit in headless chromium (puppeteer-core)"
+         COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/js/markers_editor.mjs --dtx $<TARGET_FILE:dtx_cli>
+                 --data ${CMAKE_CURRENT_SOURCE_DIR}/data --out ${PROJECT_BINARY_DIR}/tests/artifacts)
+set_tests_properties("editor: dtx markers edit in headless chromium (puppeteer-core)" PROPERTIES TIMEOUT 300)

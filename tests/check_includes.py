@@ -48,7 +48,7 @@ typeinfo unordered_map unordered_set utility valarray variant vector version
 """.split())
 PUBLIC_THIRD_PARTY_OK = ("Eigen/",)  # the one public link dependency with headers in the API
 KNOWN_THIRD_PARTY = ("tiny_gltf", "tinygltf", "draco", "OpenMesh", "CLI", "nlohmann", "cholmod",
-                     "suitesparse", "nanoflann", "xxhash", "png", "catch")
+                     "suitesparse", "nanoflann", "xxhash", "png", "catch", "httplib")
 
 
 def includes(path):

@@ -134,6 +134,11 @@ inline constexpr double kOverlapMaxDistance = 0.0025;
 //! triangles, zero extent), InputError (non-finite positions)
 Overlap measure_overlap(const TriMesh& source, const TriMesh& target, int threads = 2);
 
+//! Distance of each row of `points` to the surface of `mesh` (exact closest
+//! point), in the mesh's units: the marker editor colours the fitted source
+//! by it. \throw CorrespondenceError when the mesh has no triangles
+std::vector<double> surface_distances(const Points& points, const TriMesh& mesh, int threads = 2);
+
 //! fit_source, then compatible_triangles with threshold = options.threshold
 //! times the target's mean edge length; fills the report.
 CorrespondResult correspond(const TriMesh& source, const TriMesh& target, const std::vector<Marker>& markers,

@@ -32,3 +32,4 @@
 #include "dtx/pipeline.h"
 #include "dtx/options.h"
 #include "dtx/batch.h"
+#include "dtx/editor.h"

@@ -61,6 +61,27 @@ MarkerFile read_markers(const std::string& path);
 std::vector<Marker> resolve_markers(const MarkerFile& markers, const WeldedMesh& source,
                                     const WeldedMesh& target);
 
+//! Each marker's welded ends, in file order, nothing merged or refused but
+//! an index out of range (the marker editor shows the check's flags instead
+//! of refusing). \throw CorrespondenceError naming the file
+std::vector<Marker> marker_vertices(const MarkerFile& markers, const WeldedMesh& source, const WeldedMesh& target);
+
+//! A mirror plane: the points x with x[axis] = offset.
+struct SymmetryPlane {
+  int axis = 0;
+  double offset = 0;
+  //! Mean distance of the reflected vertices to their nearest vertex, over
+  //! the bounding-box diagonal (0: exactly symmetric).
+  double score = 0;
+};
+
+//! The plane through the bounding-box centre, perpendicular to the axis
+//! (x, y or z) whose reflection maps the vertices closest onto the mesh's own
+//! vertices (mean nearest-vertex distance over at most 4000 evenly strided
+//! vertices): the plane the marker editor mirrors pairs across.
+//! \throw CorrespondenceError when the mesh has no vertices
+SymmetryPlane symmetry_plane(const TriMesh& mesh);
+
 //! Resolves pins (the paper's vertex constraints, `--pin`, same file
 //! formats): any count; several target vertices may follow one source vertex.
 //! \throw CorrespondenceError naming the file: index out of range, or a

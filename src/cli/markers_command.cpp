@@ -1,9 +1,13 @@
-// `dtx markers check` and `dtx markers convert` (docs/markers.md): the CLI
-// assembles the read, sample, prepare and correspond stages.
+// `dtx markers check`, `auto`, `convert` and `edit` (docs/markers.md): the CLI
+// assembles the read, sample, prepare and correspond stages and the editor.
 
 #include "markers_command.h"
 
+#include <atomic>
+#include <csignal>
+#include <chrono>
 #include <cstdio>
+#include <thread>
 #include <map>
 #include <iostream>
 #include <sstream>
@@ -12,12 +16,14 @@
 
 #include "dtx/atomic_file.h"
 #include "dtx/correspond.h"
+#include "dtx/editor.h"
 #include "dtx/error.h"
 #include "dtx/markers.h"
 #include "dtx/path_safety.h"
 #include "dtx/prepare.h"
 #include "dtx/read.h"
 #include "dtx/sample.h"
+#include "dtx/side.h"
 
 namespace dtx::cli {
 
@@ -89,6 +95,63 @@ std::string flags_text(const MarkerCheckEntry& e) {
   return s;
 }
 
+// Lower-cased extension of a path, with its dot ("" when none).
+std::string extension(const std::string& path) {
+  const std::size_t dot = path.find_last_of('.');
+  std::string ext = dot == std::string::npos ? std::string() : path.substr(dot);
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return ext;
+}
+
+// SIGINT/SIGTERM while the editor serves: instead of the process-wide
+// handler (which _exits at once), a handler that only records the signal, and
+// a waiter that then stops the editor, so that the command ends through its
+// normal path (exit 8). Masking the signals would not do: threads started
+// before (OpenBLAS's) would still take them.
+volatile std::sig_atomic_t g_edit_signal = 0;
+extern "C" void on_edit_signal(int sig) { g_edit_signal = sig; }
+
+class SignalStop {
+ public:
+  SignalStop() {
+    g_edit_signal = 0;
+    struct sigaction sa {};
+    sa.sa_handler = on_edit_signal;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, &old_int_);
+    sigaction(SIGTERM, &sa, &old_term_);
+  }
+  ~SignalStop() {
+    finish();
+    sigaction(SIGINT, &old_int_, nullptr);
+    sigaction(SIGTERM, &old_term_, nullptr);
+  }
+  SignalStop(const SignalStop&) = delete;
+  SignalStop& operator=(const SignalStop&) = delete;
+  //! Starts watching; the first signal stops the editor.
+  void watch(MarkerEditor& editor) {
+    waiter_ = std::thread([this, &editor] {
+      while (!finished_) {
+        if (g_edit_signal) {
+          editor.stop();
+          return;
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      }
+    });
+  }
+  void finish() {
+    finished_ = true;
+    if (waiter_.joinable()) waiter_.join();
+  }
+  int signal() const { return g_edit_signal; }
+
+ private:
+  struct sigaction old_int_ {}, old_term_ {};
+  std::thread waiter_;
+  std::atomic<bool> finished_{false};
+};
+
 std::string fmt(const char* f, double a, double b = 0, double c = 0) {
   char buf[128];
   std::snprintf(buf, sizeof buf, f, a, b, c);
@@ -98,7 +161,7 @@ std::string fmt(const char* f, double a, double b = 0, double c = 0) {
 }  // namespace
 
 MarkersCommand::MarkersCommand(CLI::App& app) {
-  markers_ = app.add_subcommand("markers", "make markers from rigs, check marker files, convert between their formats (docs/markers.md)");
+  markers_ = app.add_subcommand("markers", "make markers from rigs or in the browser, check marker files, convert between their formats (docs/markers.md)");
   markers_->require_subcommand(1);
   markers_->footer("Example:\n  dtx markers check horse.obj camel.obj --markers horse-camel.cons\n"
                    "  dtx markers convert markers.yaml -o markers.cons");
@@ -133,6 +196,21 @@ MarkersCommand::MarkersCommand(CLI::App& app) {
   auto_->add_option("--target-node", target_nodes_, "target node(s)");
   auto_->add_flag("--force", force_, "allow an output that is an input");
 
+  edit_ = markers_->add_subcommand("edit", "pick markers in the browser: serves an editor of the two rest meshes on "
+                                          "127.0.0.1 (a one-time token in the printed URL) until the page says done")
+              ->footer("Example:\n  dtx markers edit horse.obj camel.obj -o markers.json\n"
+                       "  dtx markers edit horse.obj camel.obj --markers horse-camel.cons -o markers.json\n"
+                       "Exit codes: 0 the page said done, 8 stopped by Ctrl-C or SIGTERM (what was saved stays)");
+  edit_->add_option("SOURCE", source_, "source reference mesh")->required();
+  edit_->add_option("TARGET", target_, "target reference mesh")->required();
+  edit_->add_option("-o,--output", output_, "markers JSON that Save writes (position markers, schemas/markers.schema.json)")
+      ->required();
+  edit_->add_option("--markers", markers_file_, "markers to start from (JSON, .cons or YAML)");
+  edit_->add_option("--source-node", source_nodes_, "source node(s)");
+  edit_->add_option("--target-node", target_nodes_, "target node(s)");
+  edit_->add_option("--port", port_, "port on 127.0.0.1 (default: a free one)")->check(CLI::Range(1, 65535));
+  edit_->add_flag("--force", force_, "allow an output that is an input");
+
   convert_ = markers_->add_subcommand("convert", "convert a markers file (JSON, .cons, YAML) to .cons or JSON")
                  ->footer("Example:\n  dtx markers convert markers.yaml -o markers.cons");
   convert_->add_option("IN", input_, "markers file (JSON, .cons or YAML)")->required();
@@ -143,13 +221,13 @@ MarkersCommand::MarkersCommand(CLI::App& app) {
 int MarkersCommand::run(Diagnostics& diag) const {
   if (check_->parsed()) return run_check(diag);
   if (auto_->parsed()) return run_auto(diag);
+  if (edit_->parsed()) return run_edit(diag);
   return run_convert();
 }
 
 int MarkersCommand::run_convert() const {
   for (const std::string* p : {&input_, &output_}) check_path_characters(*p, "markers convert");
-  std::string ext = output_.substr(output_.find_last_of('.') == std::string::npos ? output_.size() : output_.find_last_of('.'));
-  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  const std::string ext = extension(output_);
   if (ext != ".cons" && ext != ".json")
     throw UsageError("-o " + output_ + ": the output must end in .cons or .json");
   if (!force_) check_outputs({{"input", input_}}, {{"-o", output_}});
@@ -163,9 +241,7 @@ int MarkersCommand::run_convert() const {
 
 int MarkersCommand::run_auto(Diagnostics& diag) const {
   for (const std::string* p : {&source_, &target_, &output_, &joint_map_}) check_path_characters(*p, "markers auto");
-  std::string ext = output_.substr(output_.find_last_of('.') == std::string::npos ? output_.size() : output_.find_last_of('.'));
-  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  if (ext != ".json") throw UsageError("-o " + output_ + ": the rig markers are position markers, written as .json");
+  if (extension(output_) != ".json") throw UsageError("-o " + output_ + ": the rig markers are position markers, written as .json");
   if (!force_) check_outputs({{"SOURCE", source_}, {"TARGET", target_}, {"--joint-map", joint_map_}}, {{"-o", output_}});
   check_writable(output_);
   const auto joint_map = joint_map_.empty() ? std::vector<std::pair<std::string, std::string>>{} : read_joint_map(joint_map_);
@@ -188,6 +264,35 @@ int MarkersCommand::run_auto(Diagnostics& diag) const {
   for (const std::string& k : r.skipped) std::cout << "skipped: " << k << "\n";
   std::cout << "wrote " << output_ << "; check it with: dtx markers check " << source_ << " " << target_
             << " --markers " << output_ << "\n";
+  return 0;
+}
+
+int MarkersCommand::run_edit(Diagnostics& diag) const {
+  for (const std::string* p : {&source_, &target_, &output_, &markers_file_}) check_path_characters(*p, "markers edit");
+  if (extension(output_) != ".json") throw UsageError("-o " + output_ + ": the editor writes position markers, as .json");
+  if (!force_) check_outputs({{"SOURCE", source_}, {"TARGET", target_}, {"--markers", markers_file_}}, {{"-o", output_}});
+  check_writable(output_);
+  const Side src = load_side(source_, source_nodes_, false, diag);
+  const Side tgt = load_side(target_, target_nodes_, false, diag);
+  std::vector<EditorPair> initial;
+  if (!markers_file_.empty()) initial = editor_pairs(read_markers(markers_file_), src.welded, tgt.welded);
+  EditorSettings settings{source_, target_, output_, port_};
+  MarkerEditor editor(src.welded, tgt.welded, std::move(initial), settings);
+  SignalStop signals;
+  editor.start();
+  std::cout << "dtx markers edit: open " << editor.url() << "\n"
+            << "  source " << source_ << ": " << describe_selection(src) << "\n"
+            << "  target " << target_ << ": " << describe_selection(tgt) << "\n"
+            << "  Save writes " << output_ << "; Done on the page (or Ctrl-C) stops the server" << std::endl;
+  signals.watch(editor);
+  editor.wait();
+  signals.finish();
+  const std::string saved = editor.saves() ? "markers saved to " + output_ : "nothing saved";
+  if (!editor.done()) {
+    std::cerr << "dtx markers edit: interrupted (signal " << signals.signal() << "); " << saved << "\n";
+    return static_cast<int>(ErrorKind::Interrupted);
+  }
+  std::cout << "dtx markers edit: done; " << saved << "\n";
   return 0;
 }
 

@@ -1,5 +1,5 @@
 #pragma once
-// `dtx markers check`, `dtx markers auto` and `dtx markers convert` (docs/markers.md).
+// `dtx markers check`, `auto`, `convert` and `edit` (docs/markers.md).
 
 #include <CLI/CLI.hpp>
 
@@ -25,14 +25,17 @@ class MarkersCommand {
   int run_check(Diagnostics& diag) const;
   int run_convert() const;
   int run_auto(Diagnostics& diag) const;
+  int run_edit(Diagnostics& diag) const;
   CLI::App* markers_ = nullptr;
   CLI::App* check_ = nullptr;
   CLI::App* convert_ = nullptr;
   CLI::App* auto_ = nullptr;
+  CLI::App* edit_ = nullptr;
   std::string source_, target_, markers_file_, input_, output_, joint_map_;
   std::vector<std::string> source_nodes_, target_nodes_;
   bool json_ = false, strict_ = false, no_fit_ = false, force_ = false;
   double outlier_factor_ = 0, near_ = -1;
+  int port_ = 0;
 };
 
 }  // namespace dtx::cli

@@ -394,6 +394,18 @@ std::string format_markers_json(const MarkerFile& file) {
   return doc.dump(1) + "\n";
 }
 
+std::vector<Marker> marker_vertices(const MarkerFile& file, const WeldedMesh& source, const WeldedMesh& target) {
+  const std::string& name = file.path.empty() ? std::string("markers") : file.path;
+  std::vector<Marker> out;
+  out.reserve(file.markers.size());
+  for (std::size_t i = 0; i < file.markers.size(); ++i) {
+    const std::string where = name + ": " + label(file.markers[i], i);
+    out.push_back({resolve_point(file.markers[i].source, source, where, "source"),
+                   resolve_point(file.markers[i].target, target, where, "target")});
+  }
+  return out;
+}
+
 namespace detail {
 int resolve_marker_point(const MarkerPoint& p, const WeldedMesh& mesh, const std::string& where, const char* side) {
   return resolve_point(p, mesh, where, side);

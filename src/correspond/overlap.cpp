@@ -11,6 +11,21 @@ namespace dtx {
 
 namespace {
 
+// Distances of the given rows of P to the surface of `to`, in that order.
+std::vector<double> closest_distances(const Points& P, const std::vector<int>& rows, const detail::SurfaceLocator& to,
+                                      int threads) {
+  std::vector<double> d(rows.size());
+  detail::parallel_for(static_cast<int>(rows.size()), threads, [&](int begin, int end) {
+    int hint = -1;  // neighbouring rows tend to hit neighbouring triangles
+    for (int i = begin; i < end; ++i) {
+      const auto hit = to.closest(P.row(rows[i]).transpose(), hint);
+      hint = hit.triangle;
+      d[i] = hit.distance;
+    }
+  });
+  return d;
+}
+
 // Distances of the vertices of `from` that belong to a triangle to the surface
 // of `to`, sorted.
 std::vector<double> vertex_distances(const TriMesh& from, const detail::SurfaceLocator& to, int threads) {
@@ -23,15 +38,7 @@ std::vector<double> vertex_distances(const TriMesh& from, const detail::SurfaceL
   std::vector<int> list;
   for (int v = 0; v < static_cast<int>(used.size()); ++v)
     if (used[static_cast<std::size_t>(v)]) list.push_back(v);
-  std::vector<double> d(list.size());
-  detail::parallel_for(static_cast<int>(list.size()), threads, [&](int begin, int end) {
-    int hint = -1;
-    for (int i = begin; i < end; ++i) {
-      const auto hit = to.closest(from.V.row(list[i]).transpose(), hint);
-      hint = hit.triangle;
-      d[i] = hit.distance;
-    }
-  });
+  std::vector<double> d = closest_distances(from.V, list, to, threads);
   std::sort(d.begin(), d.end());
   return d;
 }
@@ -90,6 +97,13 @@ Overlap measure_overlap(const TriMesh& source, const TriMesh& target, int thread
   o.overlaps = o.bbox_iou >= kOverlapMinIoU && o.surface_distance <= kOverlapMaxDistance;
   o.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return o;
+}
+
+std::vector<double> surface_distances(const Points& points, const TriMesh& mesh, int threads) {
+  if (mesh.F.rows() == 0) throw CorrespondenceError("surface_distances: the mesh has no triangles");
+  std::vector<int> rows(static_cast<std::size_t>(points.rows()));
+  for (int i = 0; i < static_cast<int>(rows.size()); ++i) rows[i] = i;
+  return closest_distances(points, rows, detail::SurfaceLocator(mesh), threads);
 }
 
 }  // namespace dtx
