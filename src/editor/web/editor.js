@@ -65,7 +65,8 @@ class View {
     const sphere = geometry.boundingSphere;
     this.radius = sphere.radius;
     this.camera = new THREE.PerspectiveCamera(35, 1, sphere.radius * 0.01, sphere.radius * 100);
-    this.camera.position.copy(sphere.center).add(new THREE.Vector3(0, 0, sphere.radius * 3.2));
+    // a three-quarter view from +z (front for Y-up assets), a little above
+    this.camera.position.copy(sphere.center).add(new THREE.Vector3(0.45, 0.25, 1).normalize().multiplyScalar(sphere.radius * 3.2));
     this.light = new THREE.DirectionalLight(0xffffff, 1.6);
     this.camera.add(this.light);
     this.scene.add(this.camera);
@@ -133,9 +134,11 @@ class View {
 
   // What a click at (clientX, clientY) hits: a marker (pair index) first,
   // else the mesh's vertex nearest to the hit point among the hit triangle's.
-  pick(clientX, clientY) {
+  // `except`: a pair whose markers count as gone (the test hook).
+  pick(clientX, clientY, except = -1) {
     this.raycaster.setFromCamera(this.ndc(clientX, clientY), this.camera);
-    const hitMarker = this.raycaster.intersectObjects(this.markers.children, false)[0];
+    const markers = this.markers.children.filter((m) => m.userData.pair !== except);
+    const hitMarker = this.raycaster.intersectObjects(markers, false)[0];
     if (hitMarker && hitMarker.object.userData.pair !== undefined) return { pair: hitMarker.object.userData.pair };
     const hit = this.raycaster.intersectObject(this.mesh, false)[0];
     if (!hit) return {};
@@ -175,6 +178,7 @@ class View {
       add(p[this.side], i === state.selected ? COLORS.selected : flagged ? COLORS.flagged : COLORS.pair, i);
     });
     if (state.pending && state.pending.side === this.side) add(state.pending.vertex, COLORS.pending, undefined);
+    this.markers.updateMatrixWorld(true);  // picking may come before the next render
     this.requestRender();
   }
 
@@ -280,7 +284,8 @@ function mirrorName(name) {
 }
 
 // Adds the mirror image of the selected pair (or of every pair) across each
-// mesh's symmetry plane; pairs on the plane and pairs already present are skipped.
+// mesh's symmetry plane; pairs with an end that mirrors onto itself (on the
+// plane) and mirror images already present are skipped.
 function mirror() {
   const which = state.selected >= 0 ? [state.selected] : state.pairs.map((_, i) => i);
   const have = new Set(state.pairs.map((p) => p.source + ':' + p.target));
@@ -289,7 +294,7 @@ function mirror() {
     const p = state.pairs[i];
     const m = { source: views.source.mirror(p.source), target: views.target.mirror(p.target), name: mirrorName(p.name || '') };
     const key = m.source + ':' + m.target;
-    if ((m.source === p.source && m.target === p.target) || have.has(key)) continue;
+    if (m.source === p.source || m.target === p.target || have.has(key)) continue;  // on a plane, or there already
     have.add(key);
     added.push(m);
   }
@@ -417,15 +422,20 @@ function testHook() {
     position: (side, v) => views[side].vertex(v).toArray(),
     project: (side, v) => views[side].project(v),
     pickAt: (side, x, y) => views[side].pick(x, y),
-    // Up to `count` vertices, spread through the mesh, that a click at their
-    // projection picks (visible, not behind another part, no marker on them).
-    clickable(side, count, offset = 0) {
-      const view = views[side], n = view.positions.length / 3, out = [];
-      const step = Math.max(1, Math.floor(n / (count * 8)));
-      for (let v = offset % step; v < n && out.length < count; v += step) {
-        const p = view.project(v);
-        if (p.inside && view.pick(p.x, p.y).vertex === v) out.push({ vertex: v, x: p.x, y: p.y });
-      }
+    // Up to `count` pairs, spread through the list, whose markers a click
+    // selects (no other marker in front) and whose two vertices a click would
+    // pick once the markers are gone.
+    clickablePairs(count) {
+      const all = [];
+      const reach = (side, v, i) => {
+        const p = views[side].project(v);
+        return p.inside && views[side].pick(p.x, p.y).pair === i && views[side].pick(p.x, p.y, i).vertex === v;
+      };
+      state.pairs.forEach((p, i) => {
+        if (reach('source', p.source, i) && reach('target', p.target, i)) all.push({ index: i, source: p.source, target: p.target });
+      });
+      const out = [];
+      for (let k = 0; k < Math.min(count, all.length); ++k) out.push(all[Math.floor((k * all.length) / count)]);
       return out;
     },
     // Orbits `frames` animation frames; returns the frame intervals in ms.
