@@ -2,8 +2,9 @@
 // for each mesh pair, starts `dtx markers edit`, opens the page in headless
 // chromium (puppeteer-core from tests/js), and prints the load time (session,
 // both meshes as binary, first frames drawn), the frame intervals while the
-// target view orbits, and the time of one click's pick (raycast + snap) on
-// the target. Prints figures; asserts nothing.
+// target view orbits (and the page's own time per frame, the render call), the same with
+// the mesh hidden (the view's own cost), and the time of one click's pick
+// (raycast + snap) on the target. Prints figures; asserts nothing.
 //
 //   node bench/markers_editor.mjs build/dtx [FRAMES]
 //
@@ -44,7 +45,7 @@ const browser = await puppeteer.launch({
   args: ['--no-sandbox', '--use-angle=swiftshader', '--enable-unsafe-swiftshader'], defaultViewport: { width: 1400, height: 800 },
 });
 console.log(`chromium ${await browser.version()}, viewport 1400x800, ${frames} frames orbiting the target view`);
-console.log('case            | target tris | mesh bytes | load ms | frame ms median | p95   | pick ms (mean of 20)');
+console.log('case            | target tris | mesh bytes | load ms | frame ms median / p95 | render() ms median | mesh hidden: frame / render() | pick ms (mean of 20)');
 try {
   for (const [name, src, tgt] of cases) {
     const e = start(src, tgt);
@@ -56,14 +57,19 @@ try {
     const wall = Date.now() - t0;
     const r = await page.evaluate(async (n) => {
       const h = window.dtxEditor;
-      const times = await h.spin('target', n);
+      const full = await h.spin('target', n);
+      const empty = await h.spin('target', n, true);
       const el = document.querySelector('#view-target canvas').getBoundingClientRect();
       const t = performance.now();
       for (let i = 0; i < 20; ++i) h.pickAt('target', el.left + el.width / 2, el.top + el.height / 2 + i);
-      return { times, pick: (performance.now() - t) / 20, stats: h.stats };
+      return { full, empty, pick: (performance.now() - t) / 20, stats: h.stats };
     }, frames);
     const tris = await page.evaluate(async () => (await (await fetch('/api/session', { headers: { 'X-Dtx-Token': new URLSearchParams(location.search).get('token') } })).json()).target.triangles);
-    console.log(`${name.padEnd(15)} | ${String(tris).padStart(11)} | ${String(r.stats.meshBytes).padStart(10)} | ${r.stats.loadMs.toFixed(0).padStart(7)} | ${quantile(r.times, 0.5).toFixed(1).padStart(15)} | ${quantile(r.times, 0.95).toFixed(1).padStart(5)} | ${r.pick.toFixed(2)}   (page load to ready: ${wall} ms)`);
+    const q = (xs, p) => quantile(xs, p).toFixed(1);
+    console.log(`${name.padEnd(15)} | ${String(tris).padStart(11)} | ${String(r.stats.meshBytes).padStart(10)} | ${r.stats.loadMs.toFixed(0).padStart(7)} | ` +
+      `${q(r.full.intervals, 0.5)} / ${q(r.full.intervals, 0.95)} | ${q(r.full.draws, 0.5)} | ${q(r.empty.intervals, 0.5)} / ${q(r.empty.draws, 0.5)} | ` +
+      `${r.pick.toFixed(2)}`);
+    console.log(`  (${r.stats.renderer}; scripts started ${r.stats.scriptMs.toFixed(0)} ms after navigation, goto to ready ${wall} ms)`);
     await page.close();
     e.child.kill('SIGTERM');
   }

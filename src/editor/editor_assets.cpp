@@ -43,14 +43,18 @@ std::string_view span(const char* begin, const char* end) {
 std::string_view editor_assets_hash() { return DTX_EDITOR_WEB_HASH; }
 
 const std::vector<EditorAsset>& editor_assets() {
+  // Scripts as "application/javascript; charset=utf-8", a type httplib does
+  // not compress: its Brotli (quality 11) took 4 s for three.core.js on every
+  // page load, where 127.0.0.1 needs no compression (test "editor: the page ...").
+  constexpr std::string_view js = "application/javascript; charset=utf-8";
   static const std::vector<EditorAsset> assets = {
       {"/", "text/html; charset=utf-8", span(dtx_editor_index_html, dtx_editor_index_html_end)},
-      {"/editor.js", "text/javascript; charset=utf-8", span(dtx_editor_editor_js, dtx_editor_editor_js_end)},
+      {"/editor.js", js, span(dtx_editor_editor_js, dtx_editor_editor_js_end)},
       {"/editor.css", "text/css; charset=utf-8", span(dtx_editor_editor_css, dtx_editor_editor_css_end)},
-      {"/three.module.js", "text/javascript; charset=utf-8",
+      {"/three.module.js", js,
        span(dtx_editor_three_module_js, dtx_editor_three_module_js_end)},
-      {"/three.core.js", "text/javascript; charset=utf-8", span(dtx_editor_three_core_js, dtx_editor_three_core_js_end)},
-      {"/OrbitControls.js", "text/javascript; charset=utf-8",
+      {"/three.core.js", js, span(dtx_editor_three_core_js, dtx_editor_three_core_js_end)},
+      {"/OrbitControls.js", js,
        span(dtx_editor_orbit_controls_js, dtx_editor_orbit_controls_js_end)},
       {"/three-LICENSE.txt", "text/plain; charset=utf-8", span(dtx_editor_three_license, dtx_editor_three_license_end)},
   };

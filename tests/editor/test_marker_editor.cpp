@@ -183,7 +183,13 @@ TEST_CASE("editor: the page, three.js from the binary and the meshes", "[editor]
   CHECK(page->body.find("__DTX_TOKEN__") == std::string::npos);
   CHECK(page->body.find("http") == std::string::npos);  // no CDN, nothing from elsewhere
   auto three = c.get("/three.module.js");
-  CHECK_THAT(three->get_header_value("Content-Type"), Contains("text/javascript"));
+  CHECK_THAT(three->get_header_value("Content-Type"), Contains("application/javascript"));
+  // served as it is even to a client that accepts compression (httplib's
+  // Brotli took seconds on three.core.js)
+  httplib::Headers br = c.auth();
+  br.emplace("Accept-Encoding", "gzip, deflate, br");
+  auto core = c.http.Get("/three.core.js", br);
+  CHECK(!core->has_header("Content-Encoding"));
   CHECK_THAT(three->body, Contains("./three.core.js"));
   CHECK_THAT(c.get("/three.core.js")->body, Contains("REVISION = '187'"));
   CHECK_THAT(c.get("/OrbitControls.js")->body, Contains("class OrbitControls"));

@@ -24,7 +24,20 @@ const state = {
   stale: true,
 };
 const views = {};
-const stats = { loadMs: 0, meshBytes: 0 };
+const stats = { scriptMs: performance.now(), loadMs: 0, meshBytes: 0, renderer: '' };
+
+// The WebGL implementation's name, from a throw-away context.
+function glRenderer() {
+  const gl = document.createElement('canvas').getContext('webgl2');
+  if (!gl) return '';
+  const info = gl.getExtension('WEBGL_debug_renderer_info');
+  const name = String(gl.getParameter(info ? info.UNMASKED_RENDERER_WEBGL : gl.RENDERER));
+  const lose = gl.getExtension('WEBGL_lose_context');
+  if (lose) lose.loseContext();
+  return name;
+}
+stats.renderer = glRenderer();
+const SOFTWARE_GL = /swiftshader|llvmpipe|softpipe|software/i.test(stats.renderer);
 
 function api(path, options = {}) {
   return fetch(path, { ...options, headers: { 'X-Dtx-Token': TOKEN, ...(options.headers || {}) } });
@@ -45,8 +58,11 @@ class View {
     this.positions = positions;
     this.el = document.getElementById('view-' + side);
     this.el.querySelector('.path').textContent = `${info.path} (${info.vertices} vertices, ${info.triangles} triangles)`;
-    this.renderer = new THREE.WebGLRenderer({ antialias: true });
-    this.renderer.setPixelRatio(window.devicePixelRatio);
+    // A software rasterizer (SwiftShader, llvmpipe: headless chromium, remote
+    // desktops) pays 2.3x for MSAA and 4x for a hi-DPI canvas (measured,
+    // docs/benchmarks.md): there without either.
+    this.renderer = new THREE.WebGLRenderer({ antialias: !SOFTWARE_GL });
+    this.renderer.setPixelRatio(SOFTWARE_GL ? 1 : window.devicePixelRatio);
     this.el.appendChild(this.renderer.domElement);
     this.scene = new THREE.Scene();
     this.scene.background = new THREE.Color(0x1e1f22);
@@ -58,7 +74,8 @@ class View {
     geometry.computeVertexNormals();
     geometry.computeBoundingSphere();
     this.geometry = geometry;
-    this.material = new THREE.MeshStandardMaterial({ color: 0xb8b0a8, roughness: 0.8, side: THREE.DoubleSide });
+    // Lambert, not Standard: half the fragment cost (software GL), enough to see the shape
+    this.material = new THREE.MeshLambertMaterial({ color: 0xb8b0a8, side: THREE.DoubleSide });
     this.mesh = new THREE.Mesh(geometry, this.material);
     this.scene.add(this.mesh);
 
@@ -198,7 +215,7 @@ class View {
     geometry.setAttribute('color', new THREE.BufferAttribute(colors, 3));
     geometry.setIndex(new THREE.BufferAttribute(sourceIndex, 1));
     geometry.computeVertexNormals();
-    this.fitted = new THREE.Mesh(geometry, new THREE.MeshStandardMaterial({ vertexColors: true, roughness: 0.8, side: THREE.DoubleSide }));
+    this.fitted = new THREE.Mesh(geometry, new THREE.MeshLambertMaterial({ vertexColors: true, side: THREE.DoubleSide }));
     this.scene.add(this.fitted);
     this.setFitVisible(true);
   }
@@ -438,21 +455,30 @@ function testHook() {
       for (let k = 0; k < Math.min(count, all.length); ++k) out.push(all[Math.floor((k * all.length) / count)]);
       return out;
     },
-    // Orbits `frames` animation frames; returns the frame intervals in ms.
-    spin(side, frames) {
-      const view = views[side];
+    // Orbits `frames` animation frames; the frame intervals and the time of
+    // the render call (render + gl.finish, which Chrome does not make wait
+    // for its GPU process: the page's own work) in ms. `hide`: without the
+    // mesh and its markers (the view's own cost).
+    spin(side, frames, hide = false) {
+      const view = views[side], gl = view.renderer.getContext();
+      view.mesh.visible = view.markers.visible = !hide;
+      if (view.fitted) view.fitted.visible = !hide && document.getElementById('show-fit').checked;
       return new Promise((resolve) => {
-        const times = [];
+        const intervals = [], draws = [];
         let last = performance.now();
         const step = () => {
           const now = performance.now();
-          times.push(now - last);
+          intervals.push(now - last);
           last = now;
           view.camera.position.sub(view.controls.target).applyAxisAngle(new THREE.Vector3(0, 1, 0), 0.05).add(view.controls.target);
           view.controls.update();
+          const t = performance.now();
           view.renderer.render(view.scene, view.camera);
-          if (times.length > frames) resolve(times.slice(1));
-          else requestAnimationFrame(step);
+          gl.finish();
+          draws.push(performance.now() - t);
+          if (intervals.length <= frames) return requestAnimationFrame(step);
+          view.mesh.visible = view.markers.visible = true;
+          resolve({ intervals: intervals.slice(1), draws: draws.slice(1) });
         };
         requestAnimationFrame(step);
       });
