@@ -2,7 +2,7 @@
 // headless chromium"): starts the editor on horse -> camel with the 107
 // markers of tests/data/sumner, drives Debian's chromium through
 // puppeteer-core, deletes three pairs and makes them again by clicking their
-// vertices, undoes, mirrors, fits, saves and says done; checks the saved file, the exit code
+// vertices, moves a pair's end, undoes, mirrors, fits, saves and says done; checks the saved file, the exit code
 // and that the page logged no error; keeps a screenshot.
 //
 //   node tests/js/markers_editor.mjs --dtx build/dtx --data tests/data --out build/tests/artifacts
@@ -95,6 +95,20 @@ try {
     src.push({ vertex: c.source, ...(await page.evaluate((v) => window.dtxEditor.project('source', v), c.source)) });
     tgt.push({ vertex: c.target, ...(await page.evaluate((v) => window.dtxEditor.project('target', v), c.target)) });
   }
+  // move: with pair 0 selected, a click on a (now free) source vertex moves
+  // its source end there; Ctrl+Z moves it back
+  const before = (await pairs())[0];
+  await page.click('#pairs tbody tr[data-index="0"]');
+  await page.mouse.click(src[0].x, src[0].y);
+  let moved = (await pairs())[0];
+  check(moved.source === src[0].vertex && moved.target === before.target, `a click moves the selected pair's source end (to ${moved.source})`);
+  await page.keyboard.down('Control');
+  await page.keyboard.press('z');
+  await page.keyboard.up('Control');
+  moved = (await pairs())[0];
+  check(moved.source === before.source && moved.target === before.target, 'Ctrl+Z moves it back');
+  await page.keyboard.press('Escape');
+
   for (let i = 0; i < 3; ++i) {
     await page.mouse.click(src[i].x, src[i].y);
     await page.mouse.click(tgt[i].x, tgt[i].y);
