@@ -163,7 +163,8 @@ std::string fmt(const char* f, double a, double b = 0, double c = 0) {
 MarkersCommand::MarkersCommand(CLI::App& app) {
   markers_ = app.add_subcommand("markers", "make markers from rigs or in the browser, check marker files, convert between their formats (docs/markers.md)");
   markers_->require_subcommand(1);
-  markers_->footer("Example:\n  dtx markers check horse.obj camel.obj --markers horse-camel.cons\n"
+  markers_->footer("Example:\n  dtx markers edit horse.obj camel.obj -o horse-camel.json\n"
+                   "  dtx markers check horse.obj camel.obj --markers horse-camel.cons\n"
                    "  dtx markers convert markers.yaml -o markers.cons");
   check_ = markers_->add_subcommand("check", "list each marker's positions and residual after the similarity "
                                              "pre-alignment, flag outliers and duplicates, print the fit figures")

@@ -10,7 +10,9 @@
 import { spawn } from 'node:child_process';
 import fs from 'node:fs';
 import path from 'node:path';
-import puppeteer from 'puppeteer-core';
+
+const need = (what) => { console.error(`${what} is needed for this test: scripts/deps.sh installs it (Debian's chromium, npm install in tests/js)`); process.exit(1); };
+const puppeteer = (await import('puppeteer-core').catch(() => need('npm puppeteer-core (tests/js/package.json)'))).default;
 
 const arg = (name) => {
   const i = process.argv.indexOf(name);
@@ -19,6 +21,7 @@ const arg = (name) => {
 };
 const dtx = arg('--dtx'), data = arg('--data'), out = arg('--out');
 const chromium = process.env.CHROMIUM || '/usr/bin/chromium';
+if (!fs.existsSync(chromium)) need(chromium);
 fs.mkdirSync(out, { recursive: true });
 const saved = path.join(out, 'markers-editor.json');
 fs.rmSync(saved, { force: true });
