@@ -1,5 +1,6 @@
 // `dtx markers edit` as a process (docs/markers.md, "The editor"): the exit
-// codes of bad inputs, the printed URL, Done over HTTP (exit 0) and SIGTERM
+// codes of bad inputs, the printed URL, the API's answers against
+// schemas/markers-edit.schema.json, Done over HTTP (exit 0) and SIGTERM
 // (exit 8), never a partial output. The page itself: tests/js/markers_editor.mjs.
 
 #include <csignal>
@@ -96,12 +97,30 @@ TEST_CASE("markers edit: Done from the page exits 0, SIGTERM exits 8, nothing ha
     c.set_read_timeout(120, 0);
     const httplib::Headers auth{{"X-Dtx-Token", p.token}};
     CHECK(c.Get("/api/session")->status == 403);
-    const auto session = json::parse(c.Get("/api/session", auth)->body);
+    std::vector<std::string> answers;  // each JSON answer, for the schema check below
+    auto keep = [&](const httplib::Result& r) {
+      REQUIRE(r);
+      answers.push_back((dir / ("answer-" + std::to_string(answers.size()) + ".json")).string());
+      dtx::write_file_atomic(answers.back(), r->body);
+      return json::parse(r->body);
+    };
+    const auto session = keep(c.Get("/api/session", auth));
     REQUIRE(session["markers"].size() == 107);
     json pairs = {{"pairs", session["markers"]}};
-    auto saved = c.Post("/api/save", auth, pairs.dump(), "application/json");
-    REQUIRE(saved->status == 200);
-    CHECK(c.Post("/api/done", auth, "", "application/json")->status == 200);
+    const auto fit = keep(c.Post("/api/fit", auth, pairs.dump(), "application/json"));
+    CHECK(fit["fit"]["mean_distance"].get<double>() < 0.005);
+    json two = {{"pairs", json::array({session["markers"][0], session["markers"][1]})}};
+    CHECK(keep(c.Post("/api/fit", auth, two.dump(), "application/json"))["ok"] == false);
+    CHECK(keep(c.Post("/api/save", auth, pairs.dump(), "application/json"))["ok"] == true);
+    CHECK(keep(c.Post("/api/done", auth, "", "application/json"))["ok"] == true);
+    answers.push_back((dir / "request.json").string());
+    dtx::write_file_atomic(answers.back(), pairs.dump());
+    for (const std::string& a : answers) {
+      const auto v = run("python3 " + quote(kSrc + "/tests/schema_check.py") + " " +
+                         quote(kSrc + "/schemas/markers-edit.schema.json") + " " + quote(a));
+      INFO(a << ": " << v.out << v.err);
+      CHECK(v.code == 0);
+    }
     INFO(p.lines);
     CHECK(p.finish() == 0);
     CHECK_THAT(p.lines, Contains("markers saved to"));
