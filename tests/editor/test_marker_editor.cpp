@@ -79,14 +79,14 @@ struct Client {
 
 }  // namespace
 
-TEST_CASE("editor: random_token gives fresh 128-bit hex tokens", "[editor]") {
+TEST_CASE("random_token gives fresh 128-bit hex tokens", "[editor]") {
   const std::string a = dtx::random_token(), b = dtx::random_token();
   CHECK(a.size() == 32);
   CHECK(a.find_first_not_of("0123456789abcdef") == std::string::npos);
   CHECK(a != b);
 }
 
-TEST_CASE("editor: symmetry_plane finds the mirror axis through the bbox centre", "[editor]") {
+TEST_CASE("symmetry_plane finds the mirror axis through the bbox centre", "[editor]") {
   dtx::TriMesh m = icosphere(3);
   // symmetric under x -> -x only: y bent by x^2, z sheared by y
   for (Eigen::Index i = 0; i < m.V.rows(); ++i) {
@@ -101,7 +101,7 @@ TEST_CASE("editor: symmetry_plane finds the mirror axis through the bbox centre"
   CHECK_THROWS_AS(dtx::symmetry_plane(dtx::TriMesh{}), dtx::CorrespondenceError);
 }
 
-TEST_CASE("editor: editor_pairs and pairs_to_markers round-trip through position markers", "[editor]") {
+TEST_CASE("editor_pairs and pairs_to_markers round-trip through position markers", "[editor]") {
   const Fixture f("pairs");
   dtx::MarkerFile file = dtx::parse_markers(
       R"({"markers": [{"name": "a", "source": 3, "target": [20.0, 0.0, 0.0]}, {"source": 5, "target": 7}]})", "m.json");
@@ -124,7 +124,7 @@ TEST_CASE("editor: editor_pairs and pairs_to_markers round-trip through position
   CHECK_THROWS_AS(dtx::editor_pairs(file, f.source, f.target), dtx::CorrespondenceError);
 }
 
-TEST_CASE("editor: every request needs the token and the server's own Host", "[editor]") {
+TEST_CASE("every request needs the token and the server's own Host", "[editor]") {
   const Fixture f("token");
   dtx::MarkerEditor editor(f.source, f.target, {}, {"s.obj", "t.obj", f.out, 0});
   editor.start();
@@ -170,7 +170,7 @@ TEST_CASE("editor: every request needs the token and the server's own Host", "[e
   CHECK(!editor.done());
 }
 
-TEST_CASE("editor: the page, three.js from the binary and the meshes", "[editor]") {
+TEST_CASE("the page, three.js from the binary and the meshes", "[editor]") {
   const Fixture f("page");
   dtx::MarkerEditor editor(f.source, f.target, f.pairs(), {"s.obj", "t.obj", f.out, 0});
   editor.start();
@@ -228,7 +228,7 @@ TEST_CASE("editor: the page, three.js from the binary and the meshes", "[editor]
   CHECK(c.get("/api/fit/result")->status == 404);
 }
 
-TEST_CASE("editor: fit reports the figures and the fitted source, a failed fit is an answer", "[editor]") {
+TEST_CASE("fit reports the figures and the fitted source, a failed fit is an answer", "[editor]") {
   const Fixture f("fit");
   dtx::MarkerEditor editor(f.source, f.target, {}, {"s.obj", "t.obj", f.out, 0});
   editor.start();
@@ -275,7 +275,7 @@ TEST_CASE("editor: fit reports the figures and the fitted source, a failed fit i
   CHECK(d["check"]["entries"][4]["duplicate_of"] == 0);
 }
 
-TEST_CASE("editor: save writes position markers atomically, an unusable set writes nothing", "[editor]") {
+TEST_CASE("save writes position markers atomically, an unusable set writes nothing", "[editor]") {
   const Fixture f("save");
   dtx::MarkerEditor editor(f.source, f.target, {}, {"s.obj", "t.obj", f.out, 0});
   editor.start();
@@ -312,7 +312,7 @@ TEST_CASE("editor: save writes position markers atomically, an unusable set writ
   CHECK(editor.saves() == 1);
 }
 
-TEST_CASE("editor: done from the page ends wait(), so does stop()", "[editor]") {
+TEST_CASE("done from the page ends wait(), so does stop()", "[editor]") {
   const Fixture f("done");
   {
     dtx::MarkerEditor editor(f.source, f.target, {}, {"s.obj", "t.obj", f.out, 0});
