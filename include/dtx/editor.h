@@ -23,7 +23,6 @@
 #include <vector>
 
 #include "dtx/markers.h"
-#include "dtx/mesh.h"
 #include "dtx/prepare.h"
 
 namespace dtx {
