@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <filesystem>
 #include <functional>
@@ -71,40 +72,68 @@ std::string percent_encode(const std::string& s) {
   return out;
 }
 
-// JSON of the model with buffer 0 named by uri (or embedded when uri is
-// empty and embed is set); GLB when binary.
-std::string serialize(tinygltf::Model& model, bool binary, const std::string& bin_uri) {
+// The document's JSON without its buffer's bytes: the buffer is written by
+// the caller, from the model, so a long clip's morph targets are never
+// copied (tinygltf's GLB writer and a string of the file each held another
+// copy: 3.3 GiB for 10 001 CesiumMan frames with one target per frame).
+// bin_uri: the .bin beside a .gltf; empty for a GLB (buffer 0 is its BIN chunk).
+std::string document_json(tinygltf::Model& model, const std::string& bin_uri, bool pretty) {
   tinygltf::TinyGLTF io;
   std::ostringstream ss;
-  if (binary) {
-    if (model.buffers[0].data.size() > 0xFFFFFFFFull - (64u << 20))
-      throw UnsupportedError("write_gltf: " + std::to_string(model.buffers[0].data.size()) +
-                             " bytes of binary data exceed what a GLB holds (4 GiB): write .gltf instead");
-    model.buffers[0].uri.clear();
-    if (!io.WriteGltfSceneToStream(&model, ss, false, true))
-      throw WriteError("write_gltf: serializing the GLB failed");
-    return ss.str();
-  }
-  if (bin_uri.empty()) {
-    io.WriteGltfSceneToStream(&model, ss, true, false);
-    return ss.str();
-  }
   std::vector<unsigned char> data;
   data.swap(model.buffers[0].data);
-  io.WriteGltfSceneToStream(&model, ss, true, false);
+  io.WriteGltfSceneToStream(&model, ss, false, false);
   data.swap(model.buffers[0].data);
   nlohmann::json j = nlohmann::json::parse(ss.str());
-  j["buffers"][0] = {{"byteLength", model.buffers[0].data.size()}, {"uri", bin_uri}};
-  return j.dump(2);
+  j["buffers"][0] = {{"byteLength", model.buffers[0].data.size()}};
+  if (!bin_uri.empty()) j["buffers"][0]["uri"] = bin_uri;
+  if (model.buffers[0].data.empty() && bin_uri.empty()) j.erase("buffers");  // a GLB without a BIN chunk
+  return pretty ? j.dump(2) : j.dump();
 }
 
-void write_bytes(const std::string& path, const std::string& bytes) {
+void write_span(std::ostream& out, const void* bytes, std::size_t size) {
+  out.write(static_cast<const char*>(bytes), std::streamsize(size));
+}
+
+// GLB 2.0: a 12-byte header, the JSON chunk padded with spaces to 4 bytes,
+// then the BIN chunk (buffer 0) padded with zeros.
+std::size_t write_glb(std::ostream& out, const std::string& json, const std::vector<unsigned char>& bin) {
+  auto pad = [](std::size_t n) { return (4 - n % 4) % 4; };
+  const std::size_t json_len = json.size() + pad(json.size()), bin_len = bin.size() + pad(bin.size());
+  const std::size_t total = 12 + 8 + json_len + (bin.empty() ? 0 : 8 + bin_len);
+  if (total > 0xFFFFFFFFull)
+    throw UnsupportedError("write_gltf: " + std::to_string(total) +
+                           " bytes exceed what a GLB holds (4 GiB): write .gltf instead");
+  auto u32 = [&](std::size_t v) {
+    const std::uint32_t x = static_cast<std::uint32_t>(v);
+    unsigned char le[4] = {static_cast<unsigned char>(x), static_cast<unsigned char>(x >> 8),
+                           static_cast<unsigned char>(x >> 16), static_cast<unsigned char>(x >> 24)};
+    write_span(out, le, 4);
+  };
+  write_span(out, "glTF", 4);
+  u32(2);
+  u32(total);
+  u32(json_len);
+  write_span(out, "JSON", 4);
+  write_span(out, json.data(), json.size());
+  write_span(out, "   ", pad(json.size()));
+  if (!bin.empty()) {
+    u32(bin_len);
+    write_span(out, "BIN\0", 4);
+    write_span(out, bin.data(), bin.size());
+    write_span(out, "\0\0\0", pad(bin.size()));
+  }
+  return total;
+}
+
+// Writes what fill puts in the stream to path, checking every write.
+template <class Fill>
+void write_file(const std::string& path, Fill&& fill) {
   std::ofstream f(path, std::ios::binary | std::ios::trunc);
-  f.write(bytes.data(), std::streamsize(bytes.size()));
+  fill(f);
   f.close();
-  if (!f) throw WriteError(path + ": cannot write " + std::to_string(bytes.size()) + " bytes");
+  if (!f) throw WriteError(path + ": cannot write the file (disk full or no permission?)");
 }
-
 
 }  // namespace
 
@@ -112,7 +141,18 @@ std::string gltf_bytes(const Asset& target, const SceneMesh& target_mesh, const 
                        const WriteOptions& options, bool binary, Diagnostics& diag, WriteStats* stats) {
   Built b = build(target, target_mesh, content, options, diag, true);
   check_output_finite(b.model, target.path.empty() ? std::string("gltf_bytes") : target.path);
-  std::string bytes = serialize(b.model, binary, "");
+  std::string bytes;
+  if (binary) {
+    std::ostringstream ss;
+    write_glb(ss, document_json(b.model, "", false), b.model.buffers[0].data);
+    bytes = ss.str();
+  } else {
+    // one self-contained document: the buffer as a data URI (tinygltf's own writer)
+    tinygltf::TinyGLTF io;
+    std::ostringstream ss;
+    io.WriteGltfSceneToStream(&b.model, ss, true, false);
+    bytes = ss.str();
+  }
   b.stats.bytes = bytes.size();
   if (stats) *stats = b.stats;
   return bytes;
@@ -126,21 +166,20 @@ WriteStats write_gltf(const std::string& path, const Asset& target, const SceneM
   const bool binary = ext == ".glb";
   Built b = build(target, target_mesh, content, options, diag, true);
   check_output_finite(b.model, path);
+  const auto& data = b.model.buffers[0].data;
   if (binary) {
-    const std::string bytes = serialize(b.model, true, "");
+    const std::string json = document_json(b.model, "", false);
     AtomicFile file(path);
-    write_bytes(file.temp_path(), bytes);
+    write_file(file.temp_path(), [&](std::ostream& out) { b.stats.bytes = write_glb(out, json, data); });
     file.commit();
-    b.stats.bytes = bytes.size();
   } else {
     const fs::path p(path);
     const std::string bin_name = p.stem().string() + ".bin";
     const std::string bin_path = (p.parent_path() / bin_name).string();
-    const std::string json = serialize(b.model, false, percent_encode(bin_name));
-    const auto& data = b.model.buffers[0].data;
+    const std::string json = document_json(b.model, percent_encode(bin_name), true);
     AtomicFile bin(bin_path), gltf(path);
-    write_bytes(bin.temp_path(), std::string(reinterpret_cast<const char*>(data.data()), data.size()));
-    write_bytes(gltf.temp_path(), json);
+    write_file(bin.temp_path(), [&](std::ostream& out) { write_span(out, data.data(), data.size()); });
+    write_file(gltf.temp_path(), [&](std::ostream& out) { out << json; });
     commit_together({&bin, &gltf});  // a failed .gltf puts the previous .bin back
     b.stats.bytes = json.size() + data.size();
   }
