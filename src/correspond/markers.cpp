@@ -1,5 +1,6 @@
 #include "json_unique.h"
 #include "dtx/markers.h"
+#include "dtx/mesh.h"
 #include "markers_internal.h"
 
 #include <algorithm>
@@ -334,22 +335,19 @@ std::vector<Marker> resolve_markers(const MarkerFile& file, const WeldedMesh& so
 
 MarkerFile markers_to_indices(const MarkerFile& file, const WeldedMesh& source, const WeldedMesh& target,
                               double* snapped) {
-  const std::string& name = file.path.empty() ? std::string("markers") : file.path;
+  const std::vector<Marker> welded = marker_vertices(file, source, target);
+  const double source_diagonal = bbox_diagonal(source.mesh.V), target_diagonal = bbox_diagonal(target.mesh.V);
   MarkerFile out = file;
   double worst = 0;
-  auto to_index = [&](MarkerPoint& p, const WeldedMesh& mesh, const std::string& where, const char* side) {
-    const int welded = resolve_point(p, mesh, where, side);
+  auto to_index = [&](MarkerPoint& p, int vertex, const WeldedMesh& mesh, double diagonal) {
     if (p.vertex >= 0) return;
-    const double diagonal = (mesh.mesh.V.colwise().maxCoeff() - mesh.mesh.V.colwise().minCoeff()).norm();
-    const double moved = (mesh.mesh.V.row(welded).transpose() - p.position).norm();
+    const double moved = (mesh.mesh.V.row(vertex).transpose() - p.position).norm();
     worst = std::max(worst, diagonal > 0 ? moved / diagonal : 0.0);
-    p.vertex = mesh.to_original.empty() ? welded : mesh.to_original[std::size_t(welded)];
+    p.vertex = mesh.to_original.empty() ? vertex : mesh.to_original[std::size_t(vertex)];
   };
   for (std::size_t i = 0; i < out.markers.size(); ++i) {
-    MarkerSpec& m = out.markers[i];
-    const std::string where = name + ": " + label(m, i);
-    to_index(m.source, source, where, "source");
-    to_index(m.target, target, where, "target");
+    to_index(out.markers[i].source, welded[i].source, source, source_diagonal);
+    to_index(out.markers[i].target, welded[i].target, target, target_diagonal);
   }
   if (snapped) *snapped = worst;
   return out;
