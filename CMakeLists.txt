@@ -126,7 +126,7 @@ function(dtx_stage name)
 endfunction()
 
 set(_json $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
-dtx_stage(core HEADERS atomic_file.h correspondence.h diagnostics.h error.h hash.h mesh.h parallel.h path_safety.h union_find.h version.h
+dtx_stage(core HEADERS atomic_file.h correspondence.h diagnostics.h error.h hash.h mesh.h parallel.h path_safety.h scratch_file.h union_find.h version.h
           LIBS Eigen3::Eigen
           PRIVATE_LIBS xxhash::xxhash ${_json} DEFS DTX_VERSION_STRING="${PROJECT_VERSION}")
 target_compile_features(dtx_core PUBLIC cxx_std_20)

@@ -15,6 +15,7 @@
 #include "dtx/mesh.h"
 #include "dtx/parallel.h"
 #include "dtx/path_safety.h"
+#include "dtx/scratch_file.h"
 #include "dtx/union_find.h"
 #include "dtx/version.h"
 

@@ -63,15 +63,26 @@ void put_index(std::vector<unsigned char>& out, std::size_t i, int type) {
 }
 }  // namespace
 
+std::size_t BufferBuilder::append(const unsigned char* bytes, std::size_t n) {
+  if (!sink_) {
+    data_.resize(pad4(data_.size()), 0);
+    data_.insert(data_.end(), bytes, bytes + n);
+    return data_.size() - n;
+  }
+  static constexpr unsigned char zeros[4] = {0, 0, 0, 0};
+  sink_->append(zeros, pad4(sink_->size()) - sink_->size());
+  const std::size_t at = sink_->size();
+  sink_->append(bytes, n);
+  return at;
+}
+
 int BufferBuilder::add_view(const unsigned char* bytes, std::size_t n, int target, std::size_t stride) {
-  data_.resize(pad4(data_.size()), 0);
   tinygltf::BufferView bv;
   bv.buffer = 0;
-  bv.byteOffset = data_.size();
+  bv.byteOffset = append(bytes, n);
   bv.byteLength = n;
   bv.byteStride = stride;
   bv.target = target;
-  data_.insert(data_.end(), bytes, bytes + n);
   model_.bufferViews.push_back(bv);
   return int(model_.bufferViews.size()) - 1;
 }

@@ -1,5 +1,7 @@
 #pragma once
-// Internal: appends buffer views and accessors to the single output buffer.
+// Internal: appends buffer views and accessors to the single output buffer,
+// held in memory or appended to a scratch file as it is made (a long clip's
+// one target per frame: the buffer is never held whole).
 
 #include <cstddef>
 #include <vector>
@@ -7,6 +9,7 @@
 #include <Eigen/Core>
 
 #include "dtx/asset.h"
+#include "dtx/scratch_file.h"
 #include "tinygltf.h"
 
 namespace dtx {
@@ -30,7 +33,8 @@ struct DeltaResult {
 
 class BufferBuilder {
  public:
-  explicit BufferBuilder(tinygltf::Model& model) : model_(model) {}
+  //! sink: where the bytes go (null: data(), in memory)
+  explicit BufferBuilder(tinygltf::Model& model, detail::ScratchFile* sink = nullptr) : model_(model), sink_(sink) {}
 
   //! A new buffer view over a copy of bytes, started on a 4-byte boundary.
   int add_view(const unsigned char* bytes, std::size_t n, int target = 0, std::size_t stride = 0);
@@ -66,7 +70,10 @@ class BufferBuilder {
   //! zero (the buffer, plus a sparse accessor's extra JSON).
   static std::size_t scalars_bytes(std::size_t count, std::size_t nonzero, bool allow_sparse);
 
+  //! The buffer's bytes when held in memory (no sink).
   std::vector<unsigned char>& data() { return data_; }
+  //! The buffer's length so far.
+  std::size_t size() const { return sink_ ? sink_->size() : data_.size(); }
 
  private:
   // a's sparse part: count indices (of itype) and values, each a buffer view
@@ -78,7 +85,11 @@ class BufferBuilder {
   DeltaResult finish(tinygltf::Accessor a, const unsigned char* packed, std::size_t element,
                      const std::vector<std::size_t>& nonzero, bool allow_sparse, int target);
 
+  // appends n bytes after zeros up to a 4-byte boundary; returns their offset
+  std::size_t append(const unsigned char* bytes, std::size_t n);
+
   tinygltf::Model& model_;
+  detail::ScratchFile* sink_ = nullptr;
   std::vector<unsigned char> data_;
 };
 

@@ -3,6 +3,7 @@
 #include <cfloat>
 #include <cmath>
 #include <cstring>
+#include <vector>
 
 #include "dtx/error.h"
 
@@ -24,21 +25,43 @@ std::string show(double x) {
                    "(scales, translations or deltas too large); nothing was written");
 }
 
+// Buffer 0's bytes: in the model, or (when written as it was made) in a scratch file.
+class BufferBytes {
+ public:
+  BufferBytes(const tinygltf::Model& m, const detail::ScratchFile* sink) : m_(m), sink_(sink) {}
+  // bytes [at, at + n) of buffer `buffer` into out; false when it has no such bytes
+  bool read(int buffer, std::size_t at, std::size_t n, std::vector<unsigned char>& out) const {
+    if (buffer < 0 || std::size_t(buffer) >= m_.buffers.size()) return false;
+    out.resize(n);
+    if (buffer == 0 && sink_ && m_.buffers[0].data.empty()) {
+      if (at > sink_->size() || n > sink_->size() - at) return false;
+      sink_->read(at, out.data(), n);
+      return true;
+    }
+    const auto& data = m_.buffers[std::size_t(buffer)].data;
+    if (at > data.size() || n > data.size() - at) return false;
+    std::memcpy(out.data(), data.data() + at, n);
+    return true;
+  }
+
+ private:
+  const tinygltf::Model& m_;
+  const detail::ScratchFile* sink_;
+};
+
 // Floats of one buffer view region: count elements of n components.
-void check_floats(const tinygltf::Model& m, int view, std::size_t offset, std::size_t count, int n,
-                  const std::string& path, const std::string& where) {
-  if (view < 0 || std::size_t(view) >= m.bufferViews.size()) return;
+void check_floats(const tinygltf::Model& m, const BufferBytes& bytes, int view, std::size_t offset,
+                  std::size_t count, int n, const std::string& path, const std::string& where) {
+  if (view < 0 || std::size_t(view) >= m.bufferViews.size() || count == 0) return;
   const tinygltf::BufferView& bv = m.bufferViews[std::size_t(view)];
-  if (bv.buffer < 0 || std::size_t(bv.buffer) >= m.buffers.size()) return;
-  const auto& data = m.buffers[std::size_t(bv.buffer)].data;
   const std::size_t stride = bv.byteStride ? bv.byteStride : std::size_t(n) * 4;
-  const std::size_t base = bv.byteOffset + offset;
+  std::vector<unsigned char> region;
+  // the writer's own layout: bounds are its job
+  if (!bytes.read(bv.buffer, bv.byteOffset + offset, (count - 1) * stride + std::size_t(n) * 4, region)) return;
   for (std::size_t i = 0; i < count; ++i)
     for (int k = 0; k < n; ++k) {
-      const std::size_t at = base + i * stride + std::size_t(k) * 4;
-      if (at + 4 > data.size()) return;  // the writer's own layout; bounds are its job
       float f;
-      std::memcpy(&f, data.data() + at, 4);
+      std::memcpy(&f, region.data() + i * stride + std::size_t(k) * 4, 4);
       if (!std::isfinite(f)) refuse(path, where + " element " + std::to_string(i), double(f));
     }
 }
@@ -50,7 +73,8 @@ void check_values(const std::vector<double>& v, const std::string& path, const s
 
 }  // namespace
 
-void check_output_finite(const tinygltf::Model& m, const std::string& path) {
+void check_output_finite(const tinygltf::Model& m, const std::string& path, const detail::ScratchFile* buffer) {
+  const BufferBytes bytes(m, buffer);
   for (std::size_t a = 0; a < m.accessors.size(); ++a) {
     const tinygltf::Accessor& acc = m.accessors[a];
     const std::string where = "accessor " + std::to_string(a) + (acc.name.empty() ? "" : " '" + acc.name + "'");
@@ -59,9 +83,9 @@ void check_output_finite(const tinygltf::Model& m, const std::string& path) {
     if (acc.componentType != TINYGLTF_COMPONENT_TYPE_FLOAT) continue;
     const int n = tinygltf::GetNumComponentsInType(std::uint32_t(acc.type));
     if (n <= 0) continue;
-    check_floats(m, acc.bufferView, acc.byteOffset, acc.count, n, path, where);
+    check_floats(m, bytes, acc.bufferView, acc.byteOffset, acc.count, n, path, where);
     if (acc.sparse.isSparse)
-      check_floats(m, acc.sparse.values.bufferView, std::size_t(acc.sparse.values.byteOffset),
+      check_floats(m, bytes, acc.sparse.values.bufferView, std::size_t(acc.sparse.values.byteOffset),
                    std::size_t(acc.sparse.count), n, path, where + " sparse values");
   }
   for (std::size_t i = 0; i < m.nodes.size(); ++i) {

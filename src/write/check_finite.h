@@ -3,6 +3,7 @@
 
 #include <string>
 
+#include "dtx/scratch_file.h"
 #include "tinygltf.h"
 
 namespace dtx {
@@ -13,7 +14,10 @@ namespace dtx {
 //! finite and within float range (|x| <= FLT_MAX). Finite inputs can overflow
 //! in float on the way (scales of 1e20 nested, translations of 3e38), which
 //! would otherwise write Inf morph deltas and `null` bounds with exit 0.
+//! buffer: where buffer 0's bytes are when the model's buffer 0 holds none
+//! (written to a scratch file as they were made).
 //! \throw InputError naming `path`, the accessor or node and the value
-void check_output_finite(const tinygltf::Model& model, const std::string& path);
+void check_output_finite(const tinygltf::Model& model, const std::string& path,
+                         const detail::ScratchFile* buffer = nullptr);
 
 }  // namespace dtx

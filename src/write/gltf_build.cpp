@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <optional>
 #include <set>
 #include <sstream>
@@ -161,7 +162,7 @@ const char* interpolation_name(Interpolation i) {
 }  // namespace
 
 GltfBuild::GltfBuild(const Asset& input, const SceneMesh& scene, const OutputContent& c, const WriteOptions& o,
-                     Diagnostics& d, bool w)
+                     Diagnostics& d, bool w, detail::ScratchFile* sink)
     : normals_added(input.document ? Asset() : with_normals(input)),
       target(input.document ? input : normals_added),
       sm(scene),
@@ -170,7 +171,8 @@ GltfBuild::GltfBuild(const Asset& input, const SceneMesh& scene, const OutputCon
       diag(d),
       warn(w),
       file(input.path.empty() ? std::string("write_gltf") : input.path),
-      frames_mode(o.mode == WriteOptions::Mode::Frames) {}
+      frames_mode(o.mode == WriteOptions::Mode::Frames),
+      bb(out, sink) {}
 
 namespace {
 
@@ -386,6 +388,14 @@ namespace {
 // The morph deltas of one posed shape: positions in each instance's stored
 // space, normals and tangents rotated with the surface (rotator: null
 // without normals).
+// The position delta of vertex v (SceneMesh vertex g) of placement p in its
+// stored space; zero where the world delta is within the zero tolerance.
+Eigen::RowVector3d position_delta(const GltfBuild& b, const Placed& p, int v, Index g, const Points& shape) {
+  const Eigen::RowVector3d world = shape.row(g) - b.sm.mesh.V.row(g);
+  if (!(world.cwiseAbs().maxCoeff() > b.zero_tol)) return Eigen::RowVector3d::Zero();
+  return (p.inv(v) * world.transpose()).transpose();
+}
+
 TargetDeltas deltas_of(const GltfBuild& b, const NormalRotator* rotator, const Points& shape) {
   const auto& sm = b.sm;
   const Index V = b.V;
@@ -399,8 +409,7 @@ TargetDeltas deltas_of(const GltfBuild& b, const NormalRotator* rotator, const P
     const Instance& inst = sm.instances[p.instance];
     for (int v = 0; v < inst.vertex_count; ++v) {
       const Index g = inst.first_vertex + v;
-      if ((shape.row(g) - sm.mesh.V.row(g)).cwiseAbs().maxCoeff() > b.zero_tol)
-        d.position.row(g) = (p.inv(v) * (shape.row(g) - sm.mesh.V.row(g)).transpose()).transpose();
+      d.position.row(g) = position_delta(b, p, v, g, shape);
       if (p.normal.rows()) {
         const Eigen::Vector3d n0 = p.normal.row(v).transpose().head<3>();
         const Eigen::Vector3d nw = b.rest_normals.row(g).transpose();
@@ -453,19 +462,20 @@ void for_frame_deltas(const GltfBuild& b, const NormalRotator* r, Need&& need, F
   }
 }
 
-// One target per shape.
-void all_deltas(GltfBuild& b) {
-  const std::optional<NormalRotator> rotator = normal_rotator(b);
-  const NormalRotator* r = rotator ? &*rotator : nullptr;
-  if (!b.frames_mode) {
-    for (const Points* shape : b.shapes) b.deltas.push_back(deltas_of(b, r, *shape));
+// fn(t, deltas of target t) for every written target in order: held
+// (b.deltas), or made from the frames a block at a time (stream_targets).
+template <class Fn>
+void for_each_target(const GltfBuild& b, Fn&& fn) {
+  if (!b.stream_targets) {
+    for (std::size_t t = 0; t < b.deltas.size(); ++t) fn(t, b.deltas[t]);
     return;
   }
-  b.deltas.reserve(std::size_t(b.F));
-  for_frame_deltas(b, r, [](std::size_t) { return true; }, [&](std::size_t, TargetDeltas&& d) {
-    b.deltas.push_back(std::move(d));
-    return true;
-  });
+  const std::optional<NormalRotator> rotator = normal_rotator(b);
+  for_frame_deltas(b, rotator ? &*rotator : nullptr, [](std::size_t) { return true; },
+                   [&](std::size_t f, TargetDeltas&& d) {
+                     fn(f, d);
+                     return true;
+                   });
 }
 
 // The frames' position deltas from the rest as the basis's columns (x0 y0 z0
@@ -543,7 +553,12 @@ void compute_deltas(GltfBuild& b) {
   // with a basis the frames' deltas are made (and dropped) while the basis
   // targets are assembled: fit_delta_basis
   if (b.frames_mode && b.opt.max_error > 0) return;
-  all_deltas(b);
+  if (b.frames_mode) {
+    b.stream_targets = true;
+    return;
+  }
+  const std::optional<NormalRotator> rotator = normal_rotator(b);
+  for (const Points* shape : b.shapes) b.deltas.push_back(deltas_of(b, rotator ? &*rotator : nullptr, *shape));
 }
 
 void fit_delta_basis(GltfBuild& b) {
@@ -574,7 +589,7 @@ void fit_delta_basis(GltfBuild& b) {
                                      ? basis.errors[std::size_t(F - 2)] / diag_len
                                      : 0.0) +
                   " of the bbox diagonal); writing one target per frame");
-      all_deltas(b);
+      b.stream_targets = true;
     } else {
     Eigen::MatrixXd vectors = basis.vectors;
     coefficients = basis.coefficients;
@@ -664,7 +679,7 @@ void weights_tracks(GltfBuild& b) {
   auto& coefficients = b.coefficients;
   auto& stats = b.stats;
   auto& T = b.T;
-  T = Index(deltas.size());
+  T = b.stream_targets ? b.F : Index(deltas.size());
   if (frames_mode) {
     std::size_t offset = 0;
     for (const OutputClip& c : content.clips) {
@@ -803,17 +818,37 @@ void quantization_scales(GltfBuild& b) {
   auto& deltas = b.deltas;
   auto& out_meshes = b.out_meshes;
   const bool quantize = opt.quantize;
-  if (quantize) {
-    for (auto& [om, info] : out_meshes) {
-      double s = 0;
-      for (const TargetDeltas& d : deltas)
-        for (int i : info.instances) {
-          const Instance& inst = sm.instances[i];
-          s = std::max(s, d.position.middleRows(inst.first_vertex, inst.vertex_count).cwiseAbs().maxCoeff());
-        }
-      info.scale = s > 0 ? s : 1.0;
+  if (!quantize) return;
+  std::map<int, double> largest;  // output mesh -> largest stored position delta component
+  auto visit = [&](const std::function<double(const Instance&, int)>& delta_max) {
+    for (auto& [om, info] : out_meshes)
+      for (int i : info.instances) largest[om] = std::max(largest[om], delta_max(sm.instances[std::size_t(i)], i));
+  };
+  if (!b.stream_targets) {
+    for (const TargetDeltas& d : deltas)
+      visit([&](const Instance& inst, int) {
+        return d.position.middleRows(inst.first_vertex, inst.vertex_count).cwiseAbs().maxCoeff();
+      });
+  } else {
+    // the positions alone, a block of frames at a time: a pass before the
+    // targets are written (they are stored divided by the scale)
+    std::vector<Points> block;
+    for (std::size_t at = 0; at < std::size_t(b.F); at += block.size()) {
+      Diagnostics::check_interrupt();
+      block.resize(std::min(kWriteBlock, std::size_t(b.F) - at));
+      read_frames(b, at, block);
+      for (const Points& shape : block)
+        visit([&](const Instance& inst, int i) {
+          double m = 0;
+          for (int v = 0; v < inst.vertex_count; ++v)
+            m = std::max(m, position_delta(b, b.placed[std::size_t(i)], v, inst.first_vertex + v, shape)
+                                .cwiseAbs()
+                                .maxCoeff());
+          return m;
+        });
     }
   }
+  for (auto& [om, info] : out_meshes) info.scale = largest[om] > 0 ? largest[om] : 1.0;
 }
 
 void place_quantized_meshes(GltfBuild& b) {
@@ -916,7 +951,6 @@ void write_meshes(GltfBuild& b) {
   auto& opt = b.opt;
   auto& names = b.names;
   auto& placed = b.placed;
-  auto& deltas = b.deltas;
   auto& stats = b.stats;
   auto& T = b.T;
   auto& out = b.out;
@@ -925,6 +959,14 @@ void write_meshes(GltfBuild& b) {
   auto& mesh_source = b.mesh_source;
   const std::vector<double> default_weights =
       content.default_weights.empty() ? std::vector<double>(std::size_t(T), 0.0) : content.default_weights;
+  // the retargeted primitives, whose targets follow every primitive's attributes
+  struct Retargeted {
+    tinygltf::Primitive* primitive;
+    const Primitive* source;
+    int inst_index;
+    double scale;
+  };
+  std::vector<Retargeted> retargeted;
   for (std::size_t mi = 0; mi < out.meshes.size(); ++mi) {
     tinygltf::Mesh& mesh = out.meshes[mi];
     const Mesh& source = target.meshes[std::size_t(mesh_source[mi])];
@@ -1032,7 +1074,7 @@ void write_meshes(GltfBuild& b) {
         }
         continue;
       }
-      p.targets = add_targets(bb, b, deltas, inst_index, ap, s, stats);
+      retargeted.push_back({&p, &ap, inst_index, s});
     }
     if (!info) continue;
     mesh.weights = default_weights;
@@ -1044,6 +1086,11 @@ void write_meshes(GltfBuild& b) {
     extras["targetNames"] = tinygltf::Value(tn);
     mesh.extras = tinygltf::Value(extras);
   }
+  for (Retargeted& r : retargeted) r.primitive->targets.reserve(std::size_t(T));
+  for_each_target(b, [&](std::size_t, const TargetDeltas& d) {
+    for (Retargeted& r : retargeted)
+      r.primitive->targets.push_back(add_target(bb, b, d, r.inst_index, *r.source, r.scale, stats));
+  });
 }
 
 void embed_images(GltfBuild& b) {
@@ -1129,59 +1176,53 @@ void finish_document(GltfBuild& b) {
   out.buffers[0].data = std::move(bb.data());
 }
 
-std::vector<std::map<std::string, int>> add_targets(BufferBuilder& bb, const GltfBuild& b,
-                                                    const std::vector<TargetDeltas>& deltas, int inst_index,
-                                                    const Primitive& ap, double s, WriteStats& stats) {
+std::map<std::string, int> add_target(BufferBuilder& bb, const GltfBuild& b, const TargetDeltas& delta,
+                                      int inst_index, const Primitive& ap, double s, WriteStats& stats) {
   const SceneMesh& sm = b.sm;
   const WriteOptions& opt = b.opt;
   const std::vector<Placed>& placed = b.placed;
-  const Index T = Index(deltas.size());
   const int vcount = int(ap.position.rows());
   const bool has_normal = ap.normal.rows() > 0, has_tangent = ap.tangent.rows() > 0;
-  std::vector<std::map<std::string, int>> targets;
-  for (Index t = 0; t < T; ++t) {
-    std::map<std::string, int> target_attrs;
-    DeltaFormat pos_format;
-    pos_format.component_type = opt.quantize ? TINYGLTF_COMPONENT_TYPE_SHORT : TINYGLTF_COMPONENT_TYPE_FLOAT;
-    pos_format.allow_sparse = opt.sparse;
-    pos_format.min_max = true;
-    Eigen::MatrixX3d pd = Eigen::MatrixX3d::Zero(vcount, 3), nd, td;
-    if (inst_index >= 0) {
-      const Instance& inst = sm.instances[inst_index];
-      pd = deltas[t].position.middleRows(inst.first_vertex, inst.vertex_count) / s;
-      if (has_normal && deltas[t].normal.rows()) {
-        nd = deltas[t].normal.middleRows(inst.first_vertex, inst.vertex_count);
-        for (Index v = 0; v < nd.rows(); ++v)
-          if (nd.row(v).cwiseAbs().maxCoeff() <= 1e-6) nd.row(v).setZero();
-      }
-      if (has_tangent && deltas[t].tangent.rows()) {
-        td = deltas[t].tangent.middleRows(inst.first_vertex, inst.vertex_count);
-        for (Index v = 0; v < td.rows(); ++v)
-          if (td.row(v).cwiseAbs().maxCoeff() <= 1e-6) td.row(v).setZero();
-      }
+  std::map<std::string, int> target_attrs;
+  DeltaFormat pos_format;
+  pos_format.component_type = opt.quantize ? TINYGLTF_COMPONENT_TYPE_SHORT : TINYGLTF_COMPONENT_TYPE_FLOAT;
+  pos_format.allow_sparse = opt.sparse;
+  pos_format.min_max = true;
+  Eigen::MatrixX3d pd = Eigen::MatrixX3d::Zero(vcount, 3), nd, td;
+  if (inst_index >= 0) {
+    const Instance& inst = sm.instances[inst_index];
+    pd = delta.position.middleRows(inst.first_vertex, inst.vertex_count) / s;
+    if (has_normal && delta.normal.rows()) {
+      nd = delta.normal.middleRows(inst.first_vertex, inst.vertex_count);
+      for (Index v = 0; v < nd.rows(); ++v)
+        if (nd.row(v).cwiseAbs().maxCoeff() <= 1e-6) nd.row(v).setZero();
     }
-    auto add = [&](const char* name, const Eigen::MatrixX3d& d, const DeltaFormat& f) {
-      DeltaResult r = bb.add_delta(d, f);
-      stats.sparse_accessors += r.sparse;
-      stats.zero_accessors += r.zero;
-      target_attrs[name] = r.accessor;
-    };
-    add("POSITION", pd, pos_format);
-    for (auto [name, d] : {std::pair<const char*, Eigen::MatrixX3d*>{"NORMAL", &nd}, {"TANGENT", &td}}) {
-      if (!d->rows()) continue;
-      DeltaFormat f;
-      f.allow_sparse = opt.sparse;
-      f.component_type = TINYGLTF_COMPONENT_TYPE_FLOAT;
-      if (opt.quantize) {
-        f.component_type = TINYGLTF_COMPONENT_TYPE_BYTE;
-        const Eigen::MatrixXd& base = d == &nd ? placed[inst_index].normal : placed[inst_index].tangent;
-        *d = fit_unit_range(base, *d);
-      }
-      add(name, *d, f);
+    if (has_tangent && delta.tangent.rows()) {
+      td = delta.tangent.middleRows(inst.first_vertex, inst.vertex_count);
+      for (Index v = 0; v < td.rows(); ++v)
+        if (td.row(v).cwiseAbs().maxCoeff() <= 1e-6) td.row(v).setZero();
     }
-    targets.push_back(target_attrs);
   }
-  return targets;
+  auto add = [&](const char* name, const Eigen::MatrixX3d& d, const DeltaFormat& f) {
+    DeltaResult r = bb.add_delta(d, f);
+    stats.sparse_accessors += r.sparse;
+    stats.zero_accessors += r.zero;
+    target_attrs[name] = r.accessor;
+  };
+  add("POSITION", pd, pos_format);
+  for (auto [name, d] : {std::pair<const char*, Eigen::MatrixX3d*>{"NORMAL", &nd}, {"TANGENT", &td}}) {
+    if (!d->rows()) continue;
+    DeltaFormat f;
+    f.allow_sparse = opt.sparse;
+    f.component_type = TINYGLTF_COMPONENT_TYPE_FLOAT;
+    if (opt.quantize) {
+      f.component_type = TINYGLTF_COMPONENT_TYPE_BYTE;
+      const Eigen::MatrixXd& base = d == &nd ? placed[inst_index].normal : placed[inst_index].tangent;
+      *d = fit_unit_range(base, *d);
+    }
+    add(name, *d, f);
+  }
+  return target_attrs;
 }
 
 std::size_t basis_bytes_saved(const GltfBuild& b) {
@@ -1203,7 +1244,8 @@ std::size_t basis_bytes_saved(const GltfBuild& b) {
         for (int i : info.instances)
           if (b.sm.instances[std::size_t(i)].primitive == int(pi)) inst_index = i;
         tinygltf::Primitive gp;
-        gp.targets = add_targets(sb, b, deltas, inst_index, mesh.primitives[pi], info.scale, ignored);
+        for (const TargetDeltas& d : deltas)
+          gp.targets.push_back(add_target(sb, b, d, inst_index, mesh.primitives[pi], info.scale, ignored));
         gm.primitives.push_back(gp);
       }
       gm.weights.assign(deltas.size(), 0.0);

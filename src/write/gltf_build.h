@@ -63,8 +63,9 @@ struct OutMesh {
 
 // What the steps share, filled top to bottom.
 struct GltfBuild {
+  //! sink: where the buffer's bytes go as they are made (null: in memory)
   GltfBuild(const Asset& input, const SceneMesh& scene, const OutputContent& c, const WriteOptions& o, Diagnostics& d,
-            bool w);
+            bool w, detail::ScratchFile* sink = nullptr);
   GltfBuild(const GltfBuild&) = delete;
 
   // inputs
@@ -95,7 +96,10 @@ struct GltfBuild {
   bool any_normals = false, any_tangents = false;
   Eigen::MatrixX3d rest_normals;  // world rest normals, SceneMesh order
   // compute_deltas, fit_delta_basis, weights_tracks
-  std::vector<TargetDeltas> deltas;        // one per written target
+  std::vector<TargetDeltas> deltas;        // one per written target (none when stream_targets)
+  // frames mode, one target per frame: each frame's deltas are made from the
+  // frames as its targets are written (for_each_target), never all held
+  bool stream_targets = false;
   std::vector<TargetDeltas> frame_deltas;  // with a basis: up to 64 of the per-frame deltas it replaced, evenly spread (bytes_saved)
   Eigen::MatrixXd coefficients;            // frames by targets (basis); empty: one target per frame
   bool basis_offset = false;               // nonnegative weights: the last basis target is the offset (weight 1)
@@ -103,7 +107,7 @@ struct GltfBuild {
   WriteStats stats;
   // start_document onwards
   tinygltf::Model out;
-  BufferBuilder bb{out};
+  BufferBuilder bb;
   std::map<int, OutMesh> out_meshes;  // output mesh index -> retargeted data
   std::vector<int> mesh_source;       // output mesh -> Asset mesh
   std::vector<int> skin_source;       // output skin -> Asset skin
@@ -123,7 +127,8 @@ void check_content(GltfBuild& b);
 //! blend, or the world rest for a rig-less skinned mesh) and base attributes.
 void place_instances(GltfBuild& b);
 //! Per target: position deltas in stored space, normals and tangents rotated
-//! with their triangles (morph_normals.h).
+//! with their triangles (morph_normals.h); with one target per frame, only
+//! stream_targets set (the deltas are made as they are written).
 void compute_deltas(GltfBuild& b);
 //! max_error > 0: replaces the per-frame deltas by the smallest SVD basis.
 void fit_delta_basis(GltfBuild& b);
@@ -139,7 +144,9 @@ void quantization_scales(GltfBuild& b);
 void place_quantized_meshes(GltfBuild& b);
 //! Drops unused skins; inverse bind matrices from the Asset, times any scale.
 void write_skins(GltfBuild& b);
-//! Every primitive from the Asset's decoded data; retargeted ones get the targets.
+//! Every primitive from the Asset's decoded data; then the targets of the
+//! retargeted ones, target by target (each target's accessors for every
+//! primitive together, so streamed frames are visited once).
 void write_meshes(GltfBuild& b);
 //! Images embedded as buffer views (an unreadable external one keeps its URI).
 void embed_images(GltfBuild& b);
@@ -148,11 +155,10 @@ void write_animations(GltfBuild& b);
 //! Extensions, generator, the buffer.
 void finish_document(GltfBuild& b);
 
-//! The morph target accessors of one retargeted primitive (inst_index < 0: a
-//! primitive of a retargeted mesh outside the selection, all-zero targets).
-std::vector<std::map<std::string, int>> add_targets(BufferBuilder& bb, const GltfBuild& b,
-                                                    const std::vector<TargetDeltas>& deltas, int inst_index,
-                                                    const Primitive& prim, double scale, WriteStats& stats);
+//! The accessors of one morph target of one retargeted primitive (inst_index
+//! < 0: a primitive of a retargeted mesh outside the selection, all zero).
+std::map<std::string, int> add_target(BufferBuilder& bb, const GltfBuild& b, const TargetDeltas& deltas,
+                                      int inst_index, const Primitive& prim, double scale, WriteStats& stats);
 
 //! With a basis: the bytes one target per frame would take beyond what the
 //! basis takes (targets' accessors, weights outputs and their JSON), from

@@ -32,6 +32,8 @@ using Eigen::Index;
 struct Built {
   tinygltf::Model model;
   WriteStats stats;
+  std::size_t bin_size = 0;                  // buffer 0's length
+  const detail::ScratchFile* sink = nullptr;  // buffer 0's bytes, when not in model.buffers[0].data
 };
 
 std::string lower(std::string s) {
@@ -40,9 +42,10 @@ std::string lower(std::string s) {
 }
 
 // The writer's pipeline, top to bottom (each step in write/gltf_build.h).
+// sink: where the buffer's bytes go as they are made (null: the model's buffer).
 Built build(const Asset& input, const SceneMesh& sm, const OutputContent& content, const WriteOptions& opt,
-            Diagnostics& diag, bool warn) {
-  GltfBuild b(input, sm, content, opt, diag, warn);
+            Diagnostics& diag, bool warn, detail::ScratchFile* sink = nullptr) {
+  GltfBuild b(input, sm, content, opt, diag, warn, sink);
   check_content(b);
   place_instances(b);
   compute_deltas(b);
@@ -58,7 +61,8 @@ Built build(const Asset& input, const SceneMesh& sm, const OutputContent& conten
   write_animations(b);
   finish_document(b);
   if (b.frames_mode && opt.max_error > 0) b.stats.bytes_saved = basis_bytes_saved(b);
-  return Built{std::move(b.out), b.stats};
+  const std::size_t size = sink ? sink->size() : b.out.buffers[0].data.size();  // finish_document moved bb's bytes there
+  return Built{std::move(b.out), b.stats, size, sink};
 }
 
 
@@ -73,11 +77,12 @@ std::string percent_encode(const std::string& s) {
 }
 
 // The document's JSON without its buffer's bytes: the buffer is written by
-// the caller, from the model, so a long clip's morph targets are never
-// copied (tinygltf's GLB writer and a string of the file each held another
-// copy: 3.3 GiB for 10 001 CesiumMan frames with one target per frame).
+// the caller, from the model or the scratch file it was made in, so a long
+// clip's morph targets are never copied in memory (tinygltf's GLB writer and
+// a string of the file each held another copy: 3.3 GiB for 10 001 CesiumMan
+// frames with one target per frame).
 // bin_uri: the .bin beside a .gltf; empty for a GLB (buffer 0 is its BIN chunk).
-std::string document_json(tinygltf::Model& model, const std::string& bin_uri, bool pretty) {
+std::string document_json(tinygltf::Model& model, std::size_t bin_size, const std::string& bin_uri, bool pretty) {
   tinygltf::TinyGLTF io;
   std::ostringstream ss;
   std::vector<unsigned char> data;
@@ -85,9 +90,9 @@ std::string document_json(tinygltf::Model& model, const std::string& bin_uri, bo
   io.WriteGltfSceneToStream(&model, ss, false, false);
   data.swap(model.buffers[0].data);
   nlohmann::json j = nlohmann::json::parse(ss.str());
-  j["buffers"][0] = {{"byteLength", model.buffers[0].data.size()}};
+  j["buffers"][0] = {{"byteLength", bin_size}};
   if (!bin_uri.empty()) j["buffers"][0]["uri"] = bin_uri;
-  if (model.buffers[0].data.empty() && bin_uri.empty()) j.erase("buffers");  // a GLB without a BIN chunk
+  if (bin_size == 0 && bin_uri.empty()) j.erase("buffers");  // a GLB without a BIN chunk
   return pretty ? j.dump(2) : j.dump();
 }
 
@@ -95,12 +100,19 @@ void write_span(std::ostream& out, const void* bytes, std::size_t size) {
   out.write(static_cast<const char*>(bytes), std::streamsize(size));
 }
 
+// Buffer 0's bytes to out: from the model, or the scratch file they were made in.
+void write_bin(std::ostream& out, const Built& b) {
+  if (b.sink) b.sink->copy_to(out);
+  else write_span(out, b.model.buffers[0].data.data(), b.model.buffers[0].data.size());
+}
+
 // GLB 2.0: a 12-byte header, the JSON chunk padded with spaces to 4 bytes,
 // then the BIN chunk (buffer 0) padded with zeros.
-std::size_t write_glb(std::ostream& out, const std::string& json, const std::vector<unsigned char>& bin) {
+std::size_t write_glb(std::ostream& out, const std::string& json, const Built& b) {
   auto pad = [](std::size_t n) { return (4 - n % 4) % 4; };
-  const std::size_t json_len = json.size() + pad(json.size()), bin_len = bin.size() + pad(bin.size());
-  const std::size_t total = 12 + 8 + json_len + (bin.empty() ? 0 : 8 + bin_len);
+  const std::size_t bin = b.bin_size;
+  const std::size_t json_len = json.size() + pad(json.size()), bin_len = bin + pad(bin);
+  const std::size_t total = 12 + 8 + json_len + (bin == 0 ? 0 : 8 + bin_len);
   if (total > 0xFFFFFFFFull)
     throw UnsupportedError("write_gltf: " + std::to_string(total) +
                            " bytes exceed what a GLB holds (4 GiB): write .gltf instead");
@@ -117,11 +129,11 @@ std::size_t write_glb(std::ostream& out, const std::string& json, const std::vec
   write_span(out, "JSON", 4);
   write_span(out, json.data(), json.size());
   write_span(out, "   ", pad(json.size()));
-  if (!bin.empty()) {
+  if (bin != 0) {
     u32(bin_len);
     write_span(out, "BIN\0", 4);
-    write_span(out, bin.data(), bin.size());
-    write_span(out, "\0\0\0", pad(bin.size()));
+    write_bin(out, b);
+    write_span(out, "\0\0\0", pad(bin));
   }
   return total;
 }
@@ -144,7 +156,7 @@ std::string gltf_bytes(const Asset& target, const SceneMesh& target_mesh, const 
   std::string bytes;
   if (binary) {
     std::ostringstream ss;
-    write_glb(ss, document_json(b.model, "", false), b.model.buffers[0].data);
+    write_glb(ss, document_json(b.model, b.bin_size, "", false), b);
     bytes = ss.str();
   } else {
     // one self-contained document: the buffer as a data URI (tinygltf's own writer)
@@ -164,24 +176,32 @@ WriteStats write_gltf(const std::string& path, const Asset& target, const SceneM
   if (ext != ".glb" && ext != ".gltf")
     throw UsageError(path + ": the output must end in .glb or .gltf");
   const bool binary = ext == ".glb";
-  Built b = build(target, target_mesh, content, options, diag, true);
-  check_output_finite(b.model, path);
-  const auto& data = b.model.buffers[0].data;
+  // The buffer is made in an unnamed scratch file beside the output (on its
+  // file system; the system's temporary folder for a device such as
+  // /dev/stdout), then copied into the file: a long clip's one target per
+  // frame is never held in memory. The copy needs as much disk again, briefly.
+  const fs::path p(path);
+  const std::string bin_name = p.stem().string() + ".bin";
+  std::optional<AtomicFile> bin;
+  if (!binary) bin.emplace((p.parent_path() / bin_name).string());
+  AtomicFile file(path);
+  std::error_code ec;
+  std::string folder = file.direct() ? fs::temp_directory_path(ec).string()
+                                     : fs::path(file.temp_path()).parent_path().string();
+  if (folder.empty()) folder = ".";
+  detail::ScratchFile sink(folder, "the temporary file of " + path + "'s binary buffer");
+  Built b = build(target, target_mesh, content, options, diag, true, &sink);
+  check_output_finite(b.model, path, &sink);
   if (binary) {
-    const std::string json = document_json(b.model, "", false);
-    AtomicFile file(path);
-    write_file(file.temp_path(), [&](std::ostream& out) { b.stats.bytes = write_glb(out, json, data); });
+    const std::string json = document_json(b.model, b.bin_size, "", false);
+    write_file(file.temp_path(), [&](std::ostream& out) { b.stats.bytes = write_glb(out, json, b); });
     file.commit();
   } else {
-    const fs::path p(path);
-    const std::string bin_name = p.stem().string() + ".bin";
-    const std::string bin_path = (p.parent_path() / bin_name).string();
-    const std::string json = document_json(b.model, percent_encode(bin_name), true);
-    AtomicFile bin(bin_path), gltf(path);
-    write_file(bin.temp_path(), [&](std::ostream& out) { write_span(out, data.data(), data.size()); });
-    write_file(gltf.temp_path(), [&](std::ostream& out) { out << json; });
-    commit_together({&bin, &gltf});  // a failed .gltf puts the previous .bin back
-    b.stats.bytes = json.size() + data.size();
+    const std::string json = document_json(b.model, b.bin_size, percent_encode(bin_name), true);
+    write_file(bin->temp_path(), [&](std::ostream& out) { write_bin(out, b); });
+    write_file(file.temp_path(), [&](std::ostream& out) { out << json; });
+    commit_together({&*bin, &file});  // a failed .gltf puts the previous .bin back
+    b.stats.bytes = json.size() + b.bin_size;
   }
   return b.stats;
 }

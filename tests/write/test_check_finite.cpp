@@ -58,3 +58,16 @@ TEST_CASE("check_output_finite: Inf or NaN anywhere in the output is refused, fi
   s.accessors[0].sparse.values.byteOffset = 12;
   CHECK_THROWS_WITH(dtx::check_output_finite(s, "o.glb"), Catch::Contains("sparse values"));
 }
+
+TEST_CASE("check_output_finite reads a buffer written to a scratch file as it was made", "[write][hostile]") {
+  const float inf = std::numeric_limits<float>::infinity();
+  for (bool finite : {true, false}) {
+    const std::vector<float> values = {0, 1, 2, 3, finite ? 4.0f : inf, 5};
+    tinygltf::Model m = one_accessor(values);
+    dtx::detail::ScratchFile sink(".", "the test's buffer");
+    sink.append(m.buffers[0].data.data(), m.buffers[0].data.size());
+    m.buffers[0].data.clear();  // the bytes are in the scratch file only
+    if (finite) CHECK_NOTHROW(dtx::check_output_finite(m, "o.glb", &sink));
+    else CHECK_THROWS_WITH(dtx::check_output_finite(m, "o.glb", &sink), Catch::Contains("accessor 0 'deltas' element 1"));
+  }
+}

@@ -1,6 +1,8 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 
@@ -700,4 +702,49 @@ TEST_CASE("Streamed frames (OutputContent::frames) give the bytes of the same fr
   streamed.clips[0].times.pop_back();
   Diagnostics d;
   CHECK_THROWS_AS(gltf_bytes(l.asset, l.scene, streamed, WriteOptions{}, true, d), UsageError);
+}
+
+TEST_CASE("One target per frame is streamed: write_gltf's file is gltf_bytes's, frames read a block at a time",
+          "[write][gltf]") {
+  const Loaded l = load(gltf_asset("CesiumMan/CesiumMan.gltf"));
+  // the walk looped to 150 frames: more than two of the writer's blocks
+  const OutputContent walk = own_clips(l);
+  REQUIRE(!walk.clips.empty());
+  const std::vector<Points>& poses = walk.clips[0].frames;
+  std::vector<Points> frames;
+  OutputContent streamed;
+  streamed.clips.push_back({"walk", {}, {}});
+  for (int i = 0; i < 150; ++i) {
+    frames.push_back(poses[std::size_t(i) % poses.size()]);
+    streamed.clips[0].times.push_back(i / 30.0);
+  }
+  const CountingFrames source(frames);
+  streamed.frames = &source;
+  for (bool quantize : {false, true}) {
+    INFO("quantize " << quantize);
+    WriteOptions opt;
+    opt.quantize = quantize;
+    Diagnostics d;
+    const std::string glb = test::out_dir() + "/streamed_frames.glb", gltf = test::out_dir() + "/streamed_frames.gltf";
+    source.largest = 0;
+    const WriteStats stats = write_gltf(glb, l.asset, l.scene, streamed, opt, d);
+    CHECK(stats.morph_targets == 150);
+    CHECK(source.largest > 0);
+    CHECK(source.largest <= 64);
+    const std::string file = dtx::read_file(glb);
+    CHECK(file == gltf_bytes(l.asset, l.scene, streamed, opt, true, d));
+    CHECK(stats.bytes == file.size());
+    // the .gltf's .bin holds the GLB's BIN chunk, byte for byte
+    write_gltf(gltf, l.asset, l.scene, streamed, opt, d);
+    const std::string bin = dtx::read_file(test::out_dir() + "/streamed_frames.bin");
+    std::uint32_t json_len = 0;
+    std::memcpy(&json_len, file.data() + 12, 4);
+    REQUIRE(file.size() >= 28 + json_len);
+    const std::string chunk = file.substr(28 + json_len);
+    CHECK(bin.size() > 1000);
+    CHECK(chunk.substr(0, bin.size()) == bin);
+    CHECK(chunk.size() - bin.size() < 4);  // padding
+    test::require_valid(glb);
+    test::require_valid(gltf);
+  }
 }
