@@ -243,27 +243,28 @@ ClipSelection select_clips(const RetargetSettings& s, const Side& src) {
 
 // Frames are streamed (transfer_frames): the pipeline holds one block of
 // them (source, welded and transferred positions, doubles) and spills the
-// transferred frames to a temporary file. The writer holds, with one target
-// per frame, each frame's double deltas (positions, normals), their floats and
-// the buffer's copy, and in frames mode frames x frames weights (doubles and
-// floats); with a basis (the default beyond kBasisFrames frames) a few frames
-// x basis-size matrices (counted as 256 columns) and 64 frames' deltas. The
-// spill needs the frames' doubles on disk.
+// transferred frames to a temporary file. With one target per frame the
+// writer streams the targets too (their bytes go to a scratch file beside the
+// output) and holds the document's description of them, a few KiB a frame
+// per retargeted primitive (measured 5.5 KiB on CesiumMan: accessors, buffer
+// views, names); with a basis (the default beyond kBasisFrames frames) a few
+// frames x basis-size matrices (counted as 256 columns) and 64 frames'
+// deltas. Targets mode holds every target's double deltas, their floats and
+// the buffer. On disk: the spilled frames' doubles, and with one target per
+// frame the scratch buffer and the file it is copied into.
 void check_frame_budget(const RetargetSettings& s, const Side& src, const Side& tgt, double budget) {
   const double frames = frame_count_bound(s, src);
   const double vs = double(src.scene.mesh.V.rows()), vt = double(tgt.scene.mesh.V.rows());
   const bool targets = s.mode == OutputMode::Targets;
   const bool basis = !targets && (s.max_error > 0 || (s.max_error < 0 && frames > double(kBasisFrames)));
+  const double primitives = double(std::max<std::size_t>(1, tgt.scene.instances.size()));
   const double block = std::min(frames, double(block_frames(s))) * (vs + 2 * vt) * 3 * sizeof(double) +
                        (basis ? std::min(frames, 64.0) * vt * 72.0 : 0.0);
-  const double per = basis ? 4 * 256 * sizeof(double) : vt * 96.0;  // bytes a frame
-  const double square = basis || targets ? 0.0 : 12.0;                // bytes a frame^2
-  const double need = block + frames * per + square * frames * frames;
+  const double per = basis ? 4 * 256 * sizeof(double) : targets ? vt * 96.0 : 8192.0 * primitives;  // bytes a frame
+  const double need = block + frames * per;
   if (need > budget) {
     const double room = budget - block;
-    const double fit = room <= 0 ? 0
-                       : square == 0 ? std::floor(room / per)
-                                     : std::floor((-per + std::sqrt(per * per + 4 * square * room)) / (2 * square));
+    const double fit = room <= 0 ? 0 : std::floor(room / per);
     throw ResourceError(s.source + ": " + std::to_string(long(frames)) + " frames (onto " + s.target + ", " +
                         std::to_string(long(vt)) + " vertices) would need about " + format_bytes(need) +
                         ", above the memory budget of " + format_bytes(budget) +
@@ -271,14 +272,26 @@ void check_frame_budget(const RetargetSettings& s, const Side& src, const Side& 
                         (fit > 0 && fit < frames ? " (about " + std::to_string(long(fit)) + " frames fit)" : ""));
   }
   if (targets) return;
-  const double spill = frames * vt * 3 * sizeof(double);
+  // float deltas of positions, normals and tangents where the target has them (dense: a bound)
+  double attributes = 1;
+  bool normals = false, tangents = false;
+  for (const Instance& inst : tgt.scene.instances) {
+    const Primitive& p = tgt.asset.meshes[std::size_t(inst.mesh)].primitives[std::size_t(inst.primitive)];
+    normals = normals || p.normal.rows() > 0 || !tgt.asset.document;  // static formats get normals
+    tangents = tangents || p.tangent.rows() > 0;
+  }
+  attributes += double(normals) + double(tangents);
+  const double spill = frames * vt * 3 * sizeof(double) + (basis ? 0.0 : 2 * frames * vt * 12 * attributes);
   std::error_code ec;
   const fs::space_info space = fs::space(spill_folder(s), ec);
   if (!ec && double(space.available) < spill)
     throw ResourceError(spill_folder(s) + ": " + std::to_string(long(frames)) + " frames need " +
                         format_bytes(spill) + " of temporary space beside the output (the transferred frames are "
-                        "spilled there until written), and " + format_bytes(double(space.available)) +
-                        " are free; select fewer clips (--animation) or sample at a lower --fps");
+                        "spilled there until written" +
+                        std::string(basis ? "" : "; one target per frame is made there, then copied into the output") +
+                        "), and " + format_bytes(double(space.available)) +
+                        " are free; select fewer clips (--animation), sample at a lower --fps" +
+                        (basis ? "" : ", or let a basis replace the per-frame targets (--max-error > 0)"));
 }
 
 Frames sample_frames(const RetargetSettings& s, const Side& src, const ClipSelection& clips, Diagnostics& diag,

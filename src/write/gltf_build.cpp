@@ -1086,7 +1086,15 @@ void write_meshes(GltfBuild& b) {
     extras["targetNames"] = tinygltf::Value(tn);
     mesh.extras = tinygltf::Value(extras);
   }
-  for (Retargeted& r : retargeted) r.primitive->targets.reserve(std::size_t(T));
+  // room for every target's accessors and views at once (a long clip's
+  // thousands: growing by doubling would hold up to twice them)
+  std::size_t per_target = 0;
+  for (const Retargeted& r : retargeted) {
+    r.primitive->targets.reserve(std::size_t(T));
+    per_target += 1 + (r.source->normal.rows() > 0) + (r.source->tangent.rows() > 0);
+  }
+  out.accessors.reserve(out.accessors.size() + per_target * std::size_t(T));
+  out.bufferViews.reserve(out.bufferViews.size() + 2 * per_target * std::size_t(T));  // sparse: two views
   for_each_target(b, [&](std::size_t, const TargetDeltas& d) {
     for (Retargeted& r : retargeted)
       r.primitive->targets.push_back(add_target(bb, b, d, r.inst_index, *r.source, r.scale, stats));
