@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <exception>
 #include <filesystem>
 
 #include "dtx/atomic_file.h"
@@ -14,6 +15,7 @@
 #include "dtx/error.h"
 #include "dtx/hash.h"
 #include "dtx/markers.h"
+#include "dtx/parallel.h"
 #include "dtx/read.h"
 
 namespace dtx::detail {
@@ -464,7 +466,22 @@ long stream_block(const RetargetSettings& s, const DeformationTransfer& engine) 
 void source_block(const RetargetSettings& s, const Side& src, const Frames& fr, std::size_t c, std::size_t first,
                   std::vector<Points>& out, Diagnostics& diag) {
   if (!fr.pose_files.empty()) {
-    for (std::size_t i = 0; i < out.size(); ++i) out[i] = read_pose(s, src, first + i, diag);
+    // parsed on every core (an OBJ of the camel's size takes ~3 ms); each
+    // frame's warnings and error kept apart and reported in frame order, so
+    // the messages do not depend on the threads
+    std::vector<Diagnostics> local(out.size());
+    std::vector<std::exception_ptr> failed(out.size());
+    detail::parallel_for_each(int(out.size()), detail::default_threads(0), [&](int i) {
+      try {
+        out[std::size_t(i)] = read_pose(s, src, first + std::size_t(i), local[std::size_t(i)]);
+      } catch (...) {
+        failed[std::size_t(i)] = std::current_exception();
+      }
+    });
+    for (std::size_t i = 0; i < out.size(); ++i) {
+      for (const std::string& w : local[i].warnings()) diag.warn(w);
+      if (failed[i]) std::rethrow_exception(failed[i]);
+    }
     return;
   }
   fr.samplers.at(c).sample(first, out);
