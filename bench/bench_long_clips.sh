@@ -8,7 +8,7 @@
 #   the ten horse poses looped 100 times onto the camel (1000 frames, markers).
 # Run from the project root after building: bench/bench_long_clips.sh [build-dir] [--no-10k-exact]
 # (--no-10k-exact leaves out the 10001-frame run with one target per frame,
-# which needs several GiB of memory and writes about 0.8 GB.)
+# which writes about 0.8 GB, and needs as much again beside it while writing.)
 set -uo pipefail
 build="build"
 exact10k=1
