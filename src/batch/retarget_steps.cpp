@@ -247,9 +247,8 @@ ClipSelection select_clips(const RetargetSettings& s, const Side& src) {
 // them (source, welded and transferred positions, doubles) and spills the
 // transferred frames to a temporary file. With one target per frame the
 // writer streams the targets too (their bytes go to a scratch file beside the
-// output) and holds the document's description of them, a few KiB a frame
-// per retargeted primitive (measured 5.5 KiB on CesiumMan: accessors, buffer
-// views, names); with a basis (the default beyond kBasisFrames frames) a few
+// output) and holds the document's description of them as JSON text, about
+// 1 KiB a frame per retargeted primitive (counted as 2 KiB); with a basis (the default beyond kBasisFrames frames) a few
 // frames x basis-size matrices (counted as 256 columns) and 64 frames'
 // deltas. Targets mode holds every target's double deltas, their floats and
 // the buffer. On disk: the spilled frames' doubles, and with one target per
@@ -262,7 +261,7 @@ void check_frame_budget(const RetargetSettings& s, const Side& src, const Side& 
   const double primitives = double(std::max<std::size_t>(1, tgt.scene.instances.size()));
   const double block = std::min(frames, double(block_frames(s))) * (vs + 2 * vt) * 3 * sizeof(double) +
                        (basis ? std::min(frames, 64.0) * vt * 72.0 : 0.0);
-  const double per = basis ? 4 * 256 * sizeof(double) : targets ? vt * 96.0 : 8192.0 * primitives;  // bytes a frame
+  const double per = basis ? 4 * 256 * sizeof(double) : targets ? vt * 96.0 : 2048.0 * primitives;  // bytes a frame
   const double need = block + frames * per;
   if (need > budget) {
     const double room = budget - block;

@@ -14,3 +14,8 @@
 #define TINYGLTF_NO_STB_IMAGE_WRITE
 #define TINYGLTF_NO_EXTERNAL_IMAGE
 #include <tiny_gltf.h>
+
+namespace dtx {
+//! Base64 of bytes (tinygltf's encoder, for data URIs).
+std::string gltf_base64(const unsigned char* bytes, std::size_t n);
+}  // namespace dtx

@@ -5,6 +5,9 @@
 #include <cstring>
 #include <cstdint>
 #include <limits>
+#include <stdexcept>
+
+#include <nlohmann/json.hpp>
 
 
 namespace dtx {
@@ -76,10 +79,27 @@ std::size_t BufferBuilder::append(const unsigned char* bytes, std::size_t n) {
   return at;
 }
 
+void BufferBuilder::check_not_deferring() const {
+  if (deferring_) throw std::logic_error("BufferBuilder: the model's accessors were added to after defer()");
+}
+
 int BufferBuilder::add_view(const unsigned char* bytes, std::size_t n, int target, std::size_t stride) {
+  const std::size_t offset = append(bytes, n);
+  if (deferring_) {
+    // the keys tinygltf writes for a buffer view (same defaults left out)
+    nlohmann::json v;
+    v["buffer"] = 0;
+    v["byteLength"] = n;
+    if (offset > 0) v["byteOffset"] = offset;
+    if (stride >= 4) v["byteStride"] = stride;
+    if (target == TINYGLTF_TARGET_ARRAY_BUFFER || target == TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER) v["target"] = target;
+    deferred_.views += v.dump();
+    deferred_.views += '\n';
+    return int(model_.bufferViews.size() + deferred_.view_count++);
+  }
   tinygltf::BufferView bv;
   bv.buffer = 0;
-  bv.byteOffset = append(bytes, n);
+  bv.byteOffset = offset;
   bv.byteLength = n;
   bv.byteStride = stride;
   bv.target = target;
@@ -87,8 +107,46 @@ int BufferBuilder::add_view(const unsigned char* bytes, std::size_t n, int targe
   return int(model_.bufferViews.size()) - 1;
 }
 
+int BufferBuilder::push_accessor(tinygltf::Accessor&& a) {
+  if (!deferring_) {
+    model_.accessors.push_back(std::move(a));
+    return int(model_.accessors.size()) - 1;
+  }
+  // the keys tinygltf writes for an accessor (sorted, as the rest of the
+  // document is dumped): bounds of integer accessors as integers
+  nlohmann::json j;
+  if (a.bufferView >= 0) j["bufferView"] = a.bufferView;
+  if (a.byteOffset != 0) j["byteOffset"] = a.byteOffset;
+  j["componentType"] = a.componentType;
+  j["count"] = a.count;
+  const bool real = a.componentType == TINYGLTF_COMPONENT_TYPE_FLOAT;
+  for (auto [key, values] : {std::pair<const char*, const std::vector<double>*>{"min", &a.minValues},
+                             {"max", &a.maxValues}}) {
+    if (values->empty()) continue;
+    nlohmann::json arr = nlohmann::json::array();
+    for (double x : *values) real ? arr.push_back(x) : arr.push_back(static_cast<int>(x));
+    j[key] = std::move(arr);
+  }
+  if (a.normalized) j["normalized"] = true;
+  j["type"] = a.type == TINYGLTF_TYPE_SCALAR ? "SCALAR" : a.type == TINYGLTF_TYPE_VEC2 ? "VEC2"
+              : a.type == TINYGLTF_TYPE_VEC3 ? "VEC3" : "VEC4";
+  if (a.type != TINYGLTF_TYPE_SCALAR && a.type != TINYGLTF_TYPE_VEC2 && a.type != TINYGLTF_TYPE_VEC3 &&
+      a.type != TINYGLTF_TYPE_VEC4)
+    throw std::logic_error("BufferBuilder: a deferred accessor of a matrix type");
+  if (a.sparse.isSparse)
+    j["sparse"] = {{"count", a.sparse.count},
+                   {"indices", {{"bufferView", a.sparse.indices.bufferView},
+                                {"byteOffset", a.sparse.indices.byteOffset},
+                                {"componentType", a.sparse.indices.componentType}}},
+                   {"values", {{"bufferView", a.sparse.values.bufferView}, {"byteOffset", a.sparse.values.byteOffset}}}};
+  deferred_.accessors += j.dump();
+  deferred_.accessors += '\n';
+  return int(model_.accessors.size() + deferred_.accessor_count++);
+}
+
 int BufferBuilder::add_accessor(const std::vector<unsigned char>& packed, std::size_t count, int component_type,
                                 int type, bool normalized, int target) {
+  check_not_deferring();
   const std::size_t element = std::size_t(component_size(component_type)) * component_count(type);
   tinygltf::Accessor a = new_accessor(component_type, type, count, normalized);
   if (target == TINYGLTF_TARGET_ARRAY_BUFFER && element % 4 != 0) {
@@ -202,12 +260,14 @@ DeltaResult BufferBuilder::add_delta(const Eigen::MatrixX3d& delta, const DeltaF
   std::vector<unsigned char> packed(n * element);
   Eigen::MatrixX3d stored(delta.rows(), 3);
   std::vector<std::size_t> nonzero;
+  std::optional<NonFinite> bad;
   for (std::size_t i = 0; i < n; ++i) {
     bool nz = false;
     for (int c = 0; c < 3; ++c) {
       unsigned char* p = packed.data() + i * element + c * cs;
       if (!normalized) {
         float v = float(delta(Eigen::Index(i), c));
+        if (!bad && !std::isfinite(v)) bad = NonFinite{-1, i, double(v)};
         std::memcpy(p, &v, 4);
         stored(Eigen::Index(i), c) = v;
         nz |= v != 0.0f;
@@ -234,7 +294,13 @@ DeltaResult BufferBuilder::add_delta(const Eigen::MatrixX3d& delta, const DeltaF
     }
   }
 
-  return finish(a, packed.data(), element, nonzero, format.allow_sparse, TINYGLTF_TARGET_ARRAY_BUFFER);
+  const bool deferred = deferring_;
+  DeltaResult r = finish(a, packed.data(), element, nonzero, format.allow_sparse, TINYGLTF_TARGET_ARRAY_BUFFER);
+  if (bad && deferred && !nonfinite_) {
+    bad->accessor = r.accessor;
+    nonfinite_ = bad;
+  }
+  return r;
 }
 
 DeltaResult BufferBuilder::add_scalars(const std::vector<float>& values, bool allow_sparse) {
@@ -276,10 +342,9 @@ DeltaResult BufferBuilder::add_scalars(std::size_t count, const std::vector<std:
   }
   tinygltf::Accessor a = new_accessor(TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, count, false);
   make_sparse(a, nz.size(), idx, itype, val);
-  model_.accessors.push_back(std::move(a));
   DeltaResult result;
   result.sparse = true;
-  result.accessor = int(model_.accessors.size()) - 1;
+  result.accessor = push_accessor(std::move(a));
   return result;
 }
 
@@ -319,8 +384,7 @@ DeltaResult BufferBuilder::finish(tinygltf::Accessor a, const unsigned char* pac
       a.bufferView = add_view(strided.data(), strided.size(), target, stride);
     }
   }
-  model_.accessors.push_back(std::move(a));
-  result.accessor = int(model_.accessors.size()) - 1;
+  result.accessor = push_accessor(std::move(a));
   return result;
 }
 

@@ -4,6 +4,8 @@
 // one target per frame: the buffer is never held whole).
 
 #include <cstddef>
+#include <optional>
+#include <string>
 #include <vector>
 
 #include <Eigen/Core>
@@ -75,6 +77,26 @@ class BufferBuilder {
   //! The buffer's length so far.
   std::size_t size() const { return sink_ ? sink_->size() : data_.size(); }
 
+  //! From here on, add_delta's buffer views and accessors are not added to the
+  //! model but kept as JSON text, one compact element a line (take_deferred()),
+  //! numbered after the model's: a long clip's thousands of targets cost a
+  //! line each, not a tinygltf object and its JSON tree. Nothing else may be
+  //! added to the model's views and accessors afterwards (std::logic_error).
+  void defer() { deferring_ = true; }
+  struct Deferred {
+    std::string views, accessors;  // one JSON element a line
+    std::size_t view_count = 0, accessor_count = 0;
+  };
+  Deferred take_deferred() { return std::move(deferred_); }
+  //! The first float of a deferred accessor that is not finite (the model's
+  //! own accessors are checked from the buffer: check_output_finite).
+  struct NonFinite {
+    int accessor = -1;
+    std::size_t element = 0;
+    double value = 0;
+  };
+  const std::optional<NonFinite>& deferred_nonfinite() const { return nonfinite_; }
+
  private:
   // a's sparse part: count indices (of itype) and values, each a buffer view
   void make_sparse(tinygltf::Accessor& a, std::size_t count, const std::vector<unsigned char>& idx, int itype,
@@ -87,10 +109,17 @@ class BufferBuilder {
 
   // appends n bytes after zeros up to a 4-byte boundary; returns their offset
   std::size_t append(const unsigned char* bytes, std::size_t n);
+  // the accessor, to the model or (deferring) as a line of JSON; its index
+  int push_accessor(tinygltf::Accessor&& a);
+  // refuses to add to the model once deferring
+  void check_not_deferring() const;
 
   tinygltf::Model& model_;
   detail::ScratchFile* sink_ = nullptr;
   std::vector<unsigned char> data_;
+  bool deferring_ = false;
+  Deferred deferred_;
+  std::optional<NonFinite> nonfinite_;
 };
 
 }  // namespace dtx

@@ -73,7 +73,11 @@ void check_values(const std::vector<double>& v, const std::string& path, const s
 
 }  // namespace
 
-void check_output_finite(const tinygltf::Model& m, const std::string& path, const detail::ScratchFile* buffer) {
+void check_output_finite(const tinygltf::Model& m, const std::string& path, const detail::ScratchFile* buffer,
+                         const BufferBuilder::NonFinite* deferred) {
+  if (deferred)
+    refuse(path, "accessor " + std::to_string(deferred->accessor) + " element " + std::to_string(deferred->element),
+           deferred->value);
   const BufferBytes bytes(m, buffer);
   for (std::size_t a = 0; a < m.accessors.size(); ++a) {
     const tinygltf::Accessor& acc = m.accessors[a];

@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include <Eigen/QR>
+#include <nlohmann/json.hpp>
 #include <Eigen/SVD>
 
 #include "dtx/error.h"
@@ -949,9 +950,7 @@ void write_meshes(GltfBuild& b) {
   auto& sm = b.sm;
   auto& content = b.content;
   auto& opt = b.opt;
-  auto& names = b.names;
   auto& placed = b.placed;
-  auto& stats = b.stats;
   auto& T = b.T;
   auto& out = b.out;
   auto& bb = b.bb;
@@ -959,14 +958,6 @@ void write_meshes(GltfBuild& b) {
   auto& mesh_source = b.mesh_source;
   const std::vector<double> default_weights =
       content.default_weights.empty() ? std::vector<double>(std::size_t(T), 0.0) : content.default_weights;
-  // the retargeted primitives, whose targets follow every primitive's attributes
-  struct Retargeted {
-    tinygltf::Primitive* primitive;
-    const Primitive* source;
-    int inst_index;
-    double scale;
-  };
-  std::vector<Retargeted> retargeted;
   for (std::size_t mi = 0; mi < out.meshes.size(); ++mi) {
     tinygltf::Mesh& mesh = out.meshes[mi];
     const Mesh& source = target.meshes[std::size_t(mesh_source[mi])];
@@ -1074,31 +1065,42 @@ void write_meshes(GltfBuild& b) {
         }
         continue;
       }
-      retargeted.push_back({&p, &ap, inst_index, s});
+      b.retargeted.push_back({int(mi), int(pi), &ap, inst_index, s});
     }
     if (!info) continue;
     mesh.weights = default_weights;
+    // extras an object, for the targetNames the document's JSON gets (write_targets)
     tinygltf::Value::Object extras;
     if (mesh.extras.IsObject())
       for (const auto& key : mesh.extras.Keys()) extras[key] = mesh.extras.Get(key);
-    tinygltf::Value::Array tn;
-    for (const std::string& n : names) tn.push_back(tinygltf::Value(n));
-    extras["targetNames"] = tinygltf::Value(tn);
     mesh.extras = tinygltf::Value(extras);
+    b.deferred.name_meshes.push_back(int(mi));
   }
-  // room for every target's accessors and views at once (a long clip's
-  // thousands: growing by doubling would hold up to twice them)
-  std::size_t per_target = 0;
-  for (const Retargeted& r : retargeted) {
-    r.primitive->targets.reserve(std::size_t(T));
-    per_target += 1 + (r.source->normal.rows() > 0) + (r.source->tangent.rows() > 0);
+}
+
+void write_targets(GltfBuild& b) {
+  // every target's accessors and views kept as JSON text (thousands for a
+  // long clip), numbered after everything the model holds
+  b.bb.defer();
+  b.deferred.targets.resize(b.retargeted.size());
+  for (std::size_t r = 0; r < b.retargeted.size(); ++r) {
+    b.deferred.targets[r].mesh = b.retargeted[r].mesh;
+    b.deferred.targets[r].primitive = b.retargeted[r].primitive;
   }
-  out.accessors.reserve(out.accessors.size() + per_target * std::size_t(T));
-  out.bufferViews.reserve(out.bufferViews.size() + 2 * per_target * std::size_t(T));  // sparse: two views
   for_each_target(b, [&](std::size_t, const TargetDeltas& d) {
-    for (Retargeted& r : retargeted)
-      r.primitive->targets.push_back(add_target(bb, b, d, r.inst_index, *r.source, r.scale, stats));
+    for (std::size_t r = 0; r < b.retargeted.size(); ++r) {
+      const GltfBuild::Retargeted& rt = b.retargeted[r];
+      nlohmann::json attrs = nlohmann::json::object();
+      for (const auto& [name, accessor] : add_target(b.bb, b, d, rt.inst_index, *rt.source, rt.scale, b.stats))
+        attrs[name] = accessor;
+      b.deferred.targets[r].elements += attrs.dump();
+      b.deferred.targets[r].elements += '\n';
+    }
   });
+  for (const std::string& n : b.names) {
+    b.deferred.names += nlohmann::json(n).dump();
+    b.deferred.names += '\n';
+  }
 }
 
 void embed_images(GltfBuild& b) {
@@ -1182,6 +1184,8 @@ void finish_document(GltfBuild& b) {
   out.asset.version = "2.0";
   out.asset.generator = std::string("dtx ") + version();
   out.buffers[0].data = std::move(bb.data());
+  b.deferred.arrays = bb.take_deferred();
+  b.deferred.nonfinite = bb.deferred_nonfinite();
 }
 
 std::map<std::string, int> add_target(BufferBuilder& bb, const GltfBuild& b, const TargetDeltas& delta,

@@ -7,6 +7,7 @@
 
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -61,6 +62,23 @@ struct OutMesh {
   double scale = 1.0;  // quantization scale
 };
 
+// What the document's JSON gets beyond the tinygltf model (document_json
+// writes it in): the targets' buffer views and accessors, each retargeted
+// primitive's targets and each retargeted mesh's extras.targetNames, as JSON
+// text, one element a line, so that a long clip's thousands of targets are
+// never tinygltf objects nor a JSON tree.
+struct DeferredJson {
+  BufferBuilder::Deferred arrays;  // appended to bufferViews and accessors
+  struct List {
+    int mesh = -1, primitive = -1;
+    std::string elements;
+  };
+  std::vector<List> targets;     // meshes[mesh].primitives[primitive].targets
+  std::vector<int> name_meshes;  // meshes[m].extras.targetNames = names
+  std::string names;
+  std::optional<BufferBuilder::NonFinite> nonfinite;  // the first non-finite float of the deferred accessors
+};
+
 // What the steps share, filled top to bottom.
 struct GltfBuild {
   //! sink: where the buffer's bytes go as they are made (null: in memory)
@@ -112,6 +130,15 @@ struct GltfBuild {
   std::vector<int> mesh_source;       // output mesh -> Asset mesh
   std::vector<int> skin_source;       // output skin -> Asset skin
   std::map<int, double> skin_scale;   // output skin index -> quantization scale
+  // write_meshes: the retargeted primitives, whose targets write_targets adds last
+  struct Retargeted {
+    int mesh = -1, primitive = -1;  // output mesh and primitive
+    const Primitive* source = nullptr;
+    int inst_index = -1;  // -1: a primitive of a retargeted mesh outside the selection (zero targets)
+    double scale = 1.0;
+  };
+  std::vector<Retargeted> retargeted;
+  DeferredJson deferred;
 };
 
 //! Frames mode: frames [first, first + out.size()) of all clips, each checked
@@ -144,14 +171,17 @@ void quantization_scales(GltfBuild& b);
 void place_quantized_meshes(GltfBuild& b);
 //! Drops unused skins; inverse bind matrices from the Asset, times any scale.
 void write_skins(GltfBuild& b);
-//! Every primitive from the Asset's decoded data; then the targets of the
-//! retargeted ones, target by target (each target's accessors for every
-//! primitive together, so streamed frames are visited once).
+//! Every primitive from the Asset's decoded data (the retargeted ones' targets
+//! are write_targets').
 void write_meshes(GltfBuild& b);
 //! Images embedded as buffer views (an unreadable external one keeps its URI).
 void embed_images(GltfBuild& b);
 //! One weights animation per track, one channel per retargeted node.
 void write_animations(GltfBuild& b);
+//! The retargeted primitives' morph targets, target by target (each target's
+//! accessors for every primitive together, so streamed frames are visited
+//! once), last: their views and accessors are deferred (DeferredJson).
+void write_targets(GltfBuild& b);
 //! Extensions, generator, the buffer.
 void finish_document(GltfBuild& b);
 

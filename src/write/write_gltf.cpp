@@ -11,6 +11,8 @@
 #include <map>
 #include <set>
 #include <sstream>
+#include <stdexcept>
+#include <string_view>
 
 #include <nlohmann/json.hpp>
 
@@ -34,6 +36,7 @@ struct Built {
   WriteStats stats;
   std::size_t bin_size = 0;                  // buffer 0's length
   const detail::ScratchFile* sink = nullptr;  // buffer 0's bytes, when not in model.buffers[0].data
+  DeferredJson deferred;                      // what the JSON gets beyond the model
 };
 
 std::string lower(std::string s) {
@@ -59,10 +62,11 @@ Built build(const Asset& input, const SceneMesh& sm, const OutputContent& conten
   write_meshes(b);
   embed_images(b);
   write_animations(b);
+  write_targets(b);
   finish_document(b);
   if (b.frames_mode && opt.max_error > 0) b.stats.bytes_saved = basis_bytes_saved(b);
   const std::size_t size = sink ? sink->size() : b.out.buffers[0].data.size();  // finish_document moved bb's bytes there
-  return Built{std::move(b.out), b.stats, size, sink};
+  return Built{std::move(b.out), b.stats, size, sink, std::move(b.deferred)};
 }
 
 
@@ -76,24 +80,98 @@ std::string percent_encode(const std::string& s) {
   return out;
 }
 
+// The placeholder of deferred list `name` in the JSON tree: a string no
+// document holds (a control character, checked), replaced in the dumped text.
+std::string placeholder(const std::string& name) { return std::string("\x01") + "dtx:" + name; }
+constexpr std::string_view kPlaceholderText = "\"\\u0001dtx:";  // how nlohmann dumps its start
+
+// text with each placeholder (as dumped) replaced by its list's elements (one
+// JSON element a line in lists[name]): joined by commas, or in pretty mode
+// each re-dumped with indentation and set on its own line at the
+// placeholder's indentation.
+std::string fill_placeholders(const std::string& text, const std::map<std::string, const std::string*>& lists,
+                              bool pretty) {
+  std::string out;
+  out.reserve(text.size());
+  std::size_t at = 0;
+  for (std::size_t hit; (hit = text.find(kPlaceholderText, at)) != std::string::npos;) {
+    const std::size_t name_at = hit + kPlaceholderText.size(), end = text.find('"', name_at);
+    const auto list = lists.find(text.substr(name_at, end - name_at));
+    if (end == std::string::npos || list == lists.end())
+      throw std::logic_error("write_gltf: an unknown placeholder in the document");
+    out.append(text, at, hit - at);
+    // the placeholder's line up to it: its indentation (pretty mode)
+    const std::size_t line = text.rfind('\n', hit), from = line == std::string::npos ? 0 : line + 1;
+    std::string indent(1, '\n');
+    indent.append(text, from, hit - from);
+    bool first = true;
+    const std::string& elements = *list->second;
+    for (std::size_t e = 0, next; e < elements.size(); e = next + 1) {
+      next = elements.find('\n', e);
+      if (next == std::string::npos) next = elements.size();
+      if (next == e) continue;
+      if (!first) {
+        out += ',';
+        if (pretty) out += indent;
+      }
+      first = false;
+      if (!pretty) {
+        out.append(elements, e, next - e);
+        continue;
+      }
+      const std::string element = nlohmann::json::parse(elements.begin() + long(e), elements.begin() + long(next)).dump(2);
+      for (char c : element) c == '\n' ? out += indent : out += c;
+    }
+    at = end + 1;
+  }
+  out.append(text, at, std::string::npos);
+  return out;
+}
+
 // The document's JSON without its buffer's bytes: the buffer is written by
 // the caller, from the model or the scratch file it was made in, so a long
 // clip's morph targets are never copied in memory (tinygltf's GLB writer and
 // a string of the file each held another copy: 3.3 GiB for 10 001 CesiumMan
-// frames with one target per frame).
-// bin_uri: the .bin beside a .gltf; empty for a GLB (buffer 0 is its BIN chunk).
-std::string document_json(tinygltf::Model& model, std::size_t bin_size, const std::string& bin_uri, bool pretty) {
+// frames with one target per frame). The deferred lists (the targets' views,
+// accessors, targets and names) are written in as text, never a JSON tree.
+// bin_uri: the .bin beside a .gltf, or a data URI; empty for a GLB (buffer 0
+// is its BIN chunk).
+std::string document_json(tinygltf::Model& model, const DeferredJson& deferred, std::size_t bin_size,
+                          const std::string& bin_uri, bool pretty) {
   tinygltf::TinyGLTF io;
   std::ostringstream ss;
   std::vector<unsigned char> data;
   data.swap(model.buffers[0].data);
   io.WriteGltfSceneToStream(&model, ss, false, false);
   data.swap(model.buffers[0].data);
-  nlohmann::json j = nlohmann::json::parse(ss.str());
+  const std::string base = ss.str();
+  if (base.find(kPlaceholderText) != std::string::npos)
+    throw UnsupportedError("write_gltf: the document holds a string starting with U+0001 'dtx:', which the writer "
+                           "reserves");
+  nlohmann::json j = nlohmann::json::parse(base);
+  std::map<std::string, const std::string*> lists;
+  auto append = [&](nlohmann::json& array, const std::string& name, const std::string& elements) {
+    if (elements.empty()) return;
+    array.push_back(placeholder(name));
+    lists[name] = &elements;
+  };
+  append(j["bufferViews"], "bufferViews", deferred.arrays.views);
+  append(j["accessors"], "accessors", deferred.arrays.accessors);
+  for (std::size_t i = 0; i < deferred.targets.size(); ++i) {
+    const DeferredJson::List& t = deferred.targets[i];
+    nlohmann::json& targets = j["meshes"][std::size_t(t.mesh)]["primitives"][std::size_t(t.primitive)]["targets"];
+    targets = nlohmann::json::array();
+    append(targets, "targets/" + std::to_string(i), t.elements);
+  }
+  for (int m : deferred.name_meshes) {
+    nlohmann::json& names = j["meshes"][std::size_t(m)]["extras"]["targetNames"];
+    names = nlohmann::json::array();
+    append(names, "names", deferred.names);
+  }
   j["buffers"][0] = {{"byteLength", bin_size}};
   if (!bin_uri.empty()) j["buffers"][0]["uri"] = bin_uri;
   if (bin_size == 0 && bin_uri.empty()) j.erase("buffers");  // a GLB without a BIN chunk
-  return pretty ? j.dump(2) : j.dump();
+  return fill_placeholders(pretty ? j.dump(2) : j.dump(), lists, pretty);
 }
 
 void write_span(std::ostream& out, const void* bytes, std::size_t size) {
@@ -152,18 +230,20 @@ void write_file(const std::string& path, Fill&& fill) {
 std::string gltf_bytes(const Asset& target, const SceneMesh& target_mesh, const OutputContent& content,
                        const WriteOptions& options, bool binary, Diagnostics& diag, WriteStats* stats) {
   Built b = build(target, target_mesh, content, options, diag, true);
-  check_output_finite(b.model, target.path.empty() ? std::string("gltf_bytes") : target.path);
+  check_output_finite(b.model, target.path.empty() ? std::string("gltf_bytes") : target.path, nullptr,
+                      b.deferred.nonfinite ? &*b.deferred.nonfinite : nullptr);
   std::string bytes;
   if (binary) {
     std::ostringstream ss;
-    write_glb(ss, document_json(b.model, b.bin_size, "", false), b);
+    write_glb(ss, document_json(b.model, b.deferred, b.bin_size, "", false), b);
     bytes = ss.str();
   } else {
-    // one self-contained document: the buffer as a data URI (tinygltf's own writer)
-    tinygltf::TinyGLTF io;
-    std::ostringstream ss;
-    io.WriteGltfSceneToStream(&b.model, ss, true, false);
-    bytes = ss.str();
+    // one self-contained document: the buffer as a data URI
+    const auto& data = b.model.buffers[0].data;
+    bytes = document_json(b.model, b.deferred, b.bin_size,
+                          "data:application/octet-stream;base64," +
+                              gltf_base64(data.data(), data.size()),
+                          true);
   }
   b.stats.bytes = bytes.size();
   if (stats) *stats = b.stats;
@@ -191,13 +271,13 @@ WriteStats write_gltf(const std::string& path, const Asset& target, const SceneM
   if (folder.empty()) folder = ".";
   detail::ScratchFile sink(folder, "the temporary file of " + path + "'s binary buffer");
   Built b = build(target, target_mesh, content, options, diag, true, &sink);
-  check_output_finite(b.model, path, &sink);
+  check_output_finite(b.model, path, &sink, b.deferred.nonfinite ? &*b.deferred.nonfinite : nullptr);
   if (binary) {
-    const std::string json = document_json(b.model, b.bin_size, "", false);
+    const std::string json = document_json(b.model, b.deferred, b.bin_size, "", false);
     write_file(file.temp_path(), [&](std::ostream& out) { b.stats.bytes = write_glb(out, json, b); });
     file.commit();
   } else {
-    const std::string json = document_json(b.model, b.bin_size, percent_encode(bin_name), true);
+    const std::string json = document_json(b.model, b.deferred, b.bin_size, percent_encode(bin_name), true);
     write_file(bin->temp_path(), [&](std::ostream& out) { write_bin(out, b); });
     write_file(file.temp_path(), [&](std::ostream& out) { out << json; });
     commit_together({&*bin, &file});  // a failed .gltf puts the previous .bin back

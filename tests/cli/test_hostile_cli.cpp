@@ -118,10 +118,10 @@ TEST_CASE("hostile CLI: the memory budget refuses before allocating, exit 11 nam
   CHECK_THAT(r.err, Contains("source.gltf") && Contains("memory budget") && Contains("64 KiB"));
   CHECK(!fs::exists(d / "o.glb"));
   // frames: --fps 100000 on a clip of 2 s is 200 002 frames, capped from the memory they need: with
-  // one target per frame the targets are streamed, but the document describes each (8 KiB a frame
-  // counted: 1.5 GiB, above 1 GiB); streamed into the default basis they take a few KiB each
+  // one target per frame the targets are streamed, but the document describes each (2 KiB a frame
+  // counted: 391 MiB, above 256 MiB); streamed into the default basis they take a few KiB each
   // (1.5 GiB: above 256 MiB)
-  for (const std::string& options : {std::string(" --max-error 0 --max-memory 1G"), std::string(" --max-memory 256M")}) {
+  for (const std::string& options : {std::string(" --max-error 0 --max-memory 256M"), std::string(" --max-memory 256M")}) {
     INFO(options);
     r = run(retarget(quote(kSource) + " " + quote(kTarget) + " -o " + quote((d / "o.glb").string()) + " --fps 100000" +
                      options));

@@ -3,8 +3,10 @@
 
 #include <cstring>
 #include <limits>
+#include <stdexcept>
 
 #include "dtx/error.h"
+#include "write/buffer_builder.h"
 #include "write/check_finite.h"
 
 namespace {
@@ -70,4 +72,21 @@ TEST_CASE("check_output_finite reads a buffer written to a scratch file as it wa
     if (finite) CHECK_NOTHROW(dtx::check_output_finite(m, "o.glb", &sink));
     else CHECK_THROWS_WITH(dtx::check_output_finite(m, "o.glb", &sink), Catch::Contains("accessor 0 'deltas' element 1"));
   }
+}
+
+TEST_CASE("check_output_finite refuses the first non-finite float of a deferred accessor", "[write][hostile]") {
+  tinygltf::Model m;
+  m.buffers.resize(1);
+  dtx::BufferBuilder bb(m);
+  bb.defer();
+  Eigen::MatrixX3d d = Eigen::MatrixX3d::Zero(4, 3);
+  d(2, 1) = 1e39;  // finite as a double, not as a float
+  const dtx::DeltaResult r = bb.add_delta(d, dtx::DeltaFormat{});
+  CHECK(m.accessors.empty());  // kept as text, after the model's
+  REQUIRE(bb.deferred_nonfinite());
+  CHECK(bb.deferred_nonfinite()->accessor == r.accessor);
+  CHECK(bb.deferred_nonfinite()->element == 2);
+  CHECK_THROWS_WITH(dtx::check_output_finite(m, "o.glb", nullptr, &*bb.deferred_nonfinite()),
+                    Catch::Contains("o.glb: accessor 0 element 2"));
+  CHECK_THROWS_AS(bb.add_indices({0, 1, 2}), std::logic_error);  // the model is closed once deferring
 }

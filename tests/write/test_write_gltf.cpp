@@ -744,7 +744,27 @@ TEST_CASE("One target per frame is streamed: write_gltf's file is gltf_bytes's, 
     CHECK(bin.size() > 1000);
     CHECK(chunk.substr(0, bin.size()) == bin);
     CHECK(chunk.size() - bin.size() < 4);  // padding
+    // ... and the same document, pretty-printed: the targets' accessors, views
+    // and names written in as text keep their indentation and their values
+    nlohmann::json from_glb = nlohmann::json::parse(file.substr(20, json_len));
+    nlohmann::json from_gltf = nlohmann::json::parse(dtx::read_file(gltf));
+    CHECK(from_gltf["buffers"][0]["uri"] == "streamed_frames.bin");
+    from_gltf["buffers"][0].erase("uri");
+    CHECK(from_glb == from_gltf);
+    CHECK(from_glb["meshes"][0]["primitives"][0]["targets"].size() == 150);
+    CHECK(from_glb["meshes"][0]["extras"]["targetNames"][149] == "walk/frame_149");
+    const std::string text = dtx::read_file(gltf);
+    CHECK(text.find("\n              \"POSITION\": ") != std::string::npos);  // a target's attribute, indented
     test::require_valid(glb);
     test::require_valid(gltf);
   }
+}
+
+TEST_CASE("write_gltf refuses a document holding the string its deferred lists are marked with", "[write][hostile]") {
+  Loaded l = load(gltf_asset("AnimatedMorphCube/AnimatedMorphCube.gltf"));
+  l.asset.nodes[0].name = "\x01" "dtx:accessors";
+  WriteOptions opt;
+  opt.mode = WriteOptions::Mode::Targets;
+  Diagnostics d;
+  CHECK_THROWS_AS(gltf_bytes(l.asset, l.scene, own_targets(l), opt, true, d), UnsupportedError);
 }
