@@ -436,20 +436,30 @@ namespace {
 struct BlockTransfer {
   BlockTransfer(const DeformationTransfer& e, const Sides& sides)
       : engine(e), src(sides.source), tgt(sides.target), source_folds(src.welded.mesh), target_folds(tgt.welded.mesh) {}
+  // The per-frame work around the solve on every core (the fold counts were
+  // a tenth of a CesiumMan frame's time on one thread).
   void operator()(std::vector<Points>& poses, Diagnostics& diag) {
+    const int n = int(poses.size()), threads = detail::default_threads(0);
     welded.resize(poses.size());
-    for (std::size_t i = 0; i < poses.size(); ++i) welded[i] = weld_positions(src.welded, poses[i]);
+    detail::parallel_for_each(n, threads, [&](int i) { welded[i] = weld_positions(src.welded, poses[i]); });
     engine.solve(welded, out, &diag);
-    for (std::size_t i = 0; i < poses.size(); ++i) {
-      folds.source = std::max(folds.source, source_folds.count(welded[i]));
-      folds.target = std::max(folds.target, target_folds.count(out[i]));
+    source_count.assign(poses.size(), 0);
+    target_count.assign(poses.size(), 0);
+    detail::parallel_for_each(n, threads, [&](int i) {
+      source_count[i] = source_folds.count(welded[i]);
+      target_count[i] = target_folds.count(out[i]);
       poses[i] = unweld(tgt.welded, out[i]);
+    });
+    for (int i = 0; i < n; ++i) {
+      folds.source = std::max(folds.source, source_count[i]);
+      folds.target = std::max(folds.target, target_count[i]);
     }
   }
   const DeformationTransfer& engine;
   const Side &src, &tgt;
   const FoldCounter source_folds, target_folds;
   std::vector<Points> welded, out;  // kept between blocks: no allocation per block
+  std::vector<int> source_count, target_count;
   Folds folds;
 };
 

@@ -111,15 +111,23 @@ MeshReport analyze(const TriMesh& mesh) {
 }
 
 namespace {
-// unit normal per triangle (zero for invalid or zero-area ones)
-void triangle_normals(const TriMesh& rest, const Points& V, Eigen::MatrixX3d& N) {
+// Per triangle, its area normal divided by its largest component (zero for
+// invalid or zero-area triangles): the fold test only asks for the signs of
+// dot products between them, which positive scaling keeps, so no square root;
+// the positions are read once into rows (a posed frame is column-major).
+void triangle_directions(const TriMesh& rest, const Points& V, std::vector<Eigen::Vector3d>& N) {
   const Eigen::Index nv = rest.V.rows(), nf = rest.F.rows();
-  N.setZero(nf, 3);
+  thread_local std::vector<Eigen::Vector3d> P;
+  P.resize(static_cast<std::size_t>(nv));
+  for (Eigen::Index v = 0; v < nv; ++v) P[std::size_t(v)] = V.row(v).transpose();
+  N.assign(static_cast<std::size_t>(nf), Eigen::Vector3d::Zero());
   for (Eigen::Index f = 0; f < nf; ++f) {
     const int a = rest.F(f, 0), b = rest.F(f, 1), c = rest.F(f, 2);
     if (a < 0 || b < 0 || c < 0 || a >= nv || b >= nv || c >= nv) continue;
-    const Eigen::Vector3d n = (V.row(b) - V.row(a)).cross(V.row(c) - V.row(a));
-    if (n.squaredNorm() > 0) N.row(f) = n.normalized();
+    const Eigen::Vector3d& pa = P[std::size_t(a)];
+    const Eigen::Vector3d n = (P[std::size_t(b)] - pa).cross(P[std::size_t(c)] - pa);
+    const double m = n.cwiseAbs().maxCoeff();
+    if (m > 0) N[std::size_t(f)] = n / m;
   }
 }
 }  // namespace
@@ -142,15 +150,15 @@ FoldCounter::FoldCounter(const TriMesh& rest) : rest_(rest) {
   // an inverted triangle) and did not at rest. Dihedral angles survive rigid
   // motion, so rotating a part folds nothing. Only the neighbour pairs not
   // folded at rest can fold.
-  Eigen::MatrixX3d N0;
-  triangle_normals(rest, rest.V, N0);
+  std::vector<Eigen::Vector3d> N0;
+  triangle_directions(rest, rest.V, N0);
   for (std::size_t i = 0; i < edges.size();) {
     std::size_t j = i;
     while (j < edges.size() && edges[j].first == edges[i].first) ++j;
     for (std::size_t p = i; p < j; ++p)
       for (std::size_t q = p + 1; q < j; ++q) {
         const int s0 = edges[p].second, s1 = edges[q].second;
-        if (N0.row(s0).dot(N0.row(s1)) >= 0) pairs_.emplace_back(s0, s1);
+        if (N0[std::size_t(s0)].dot(N0[std::size_t(s1)]) >= 0) pairs_.emplace_back(s0, s1);
       }
     i = j;
   }
@@ -159,11 +167,12 @@ FoldCounter::FoldCounter(const TriMesh& rest) : rest_(rest) {
 int FoldCounter::count(const Points& posed) const {
   const Eigen::Index nf = rest_.F.rows();
   if (posed.rows() != rest_.V.rows()) return 0;
-  Eigen::MatrixX3d N1;
-  triangle_normals(rest_, posed, N1);
-  std::vector<char> folded(static_cast<std::size_t>(nf), 0);
+  thread_local std::vector<Eigen::Vector3d> N1;  // per frame: kept between calls
+  thread_local std::vector<char> folded;
+  triangle_directions(rest_, posed, N1);
+  folded.assign(static_cast<std::size_t>(nf), 0);
   for (const auto& [s0, s1] : pairs_)
-    if (N1.row(s0).dot(N1.row(s1)) < 0) folded[std::size_t(s0)] = folded[std::size_t(s1)] = 1;
+    if (N1[std::size_t(s0)].dot(N1[std::size_t(s1)]) < 0) folded[std::size_t(s0)] = folded[std::size_t(s1)] = 1;
   return static_cast<int>(std::count(folded.begin(), folded.end(), 1));
 }
 
