@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <future>
 #include <random>
 
 #include <Eigen/Eigenvalues>
@@ -64,13 +65,24 @@ std::vector<double> scan_errors(const DeltaColumns& D, const Eigen::VectorXd& no
 
 // Calls fn(first, chunk) for D's columns kBasisChunk at a time, in order:
 // every pass sums in the same order whatever block sizes wrote the frames.
+// The next chunk is read (for a long clip: from the spill file, and converted
+// to deltas) on another thread while fn multiplies this one; the products
+// themselves, and so the sums, are those of one thread.
 template <class Fn>
 void for_chunks(const DeltaColumns& D, Fn&& fn) {
-  Eigen::MatrixXd chunk(D.rows(), std::min(kBasisChunk, D.cols()));
-  for (Eigen::Index at = 0; at < D.cols(); at += kBasisChunk) {
-    const Eigen::Index m = std::min(kBasisChunk, D.cols() - at);
-    D.read(at, chunk.leftCols(m));
-    fn(at, chunk.leftCols(m));
+  const Eigen::Index cols = D.cols();
+  if (cols == 0) return;
+  Eigen::MatrixXd chunk[2];
+  auto read = [&](Eigen::Index at, int slot) {
+    chunk[slot].resize(D.rows(), std::min(kBasisChunk, cols - at));
+    D.read(at, chunk[slot]);
+  };
+  read(0, 0);
+  for (Eigen::Index at = 0, slot = 0; at < cols; at += kBasisChunk, slot ^= 1) {
+    std::future<void> next;
+    if (at + kBasisChunk < cols) next = std::async(std::launch::async, read, at + kBasisChunk, int(slot ^ 1));
+    fn(at, chunk[slot]);
+    if (next.valid()) next.get();
   }
 }
 
