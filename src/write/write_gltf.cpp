@@ -100,10 +100,12 @@ std::string fill_placeholders(const std::string& text, const std::map<std::strin
     if (end == std::string::npos || list == lists.end())
       throw std::logic_error("write_gltf: an unknown placeholder in the document");
     out.append(text, at, hit - at);
-    // the placeholder's line up to it: its indentation (pretty mode)
-    const std::size_t line = text.rfind('\n', hit), from = line == std::string::npos ? 0 : line + 1;
+    // pretty mode: the placeholder's line up to it, its indentation
     std::string indent(1, '\n');
-    indent.append(text, from, hit - from);
+    if (pretty) {
+      const std::size_t line = text.rfind('\n', hit), from = line == std::string::npos ? 0 : line + 1;
+      indent.append(text, from, hit - from);
+    }
     bool first = true;
     const std::string& elements = *list->second;
     for (std::size_t e = 0, next; e < elements.size(); e = next + 1) {
