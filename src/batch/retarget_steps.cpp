@@ -248,9 +248,9 @@ ClipSelection select_clips(const RetargetSettings& s, const Side& src) {
 // transferred frames to a temporary file. With one target per frame the
 // writer streams the targets too (their bytes go to a scratch file beside the
 // output) and holds the document's description of them as JSON text, about
-// 1 KiB a frame per retargeted primitive (counted as 2 KiB); with a basis (the default beyond kBasisFrames frames) a few
-// frames x basis-size matrices (counted as 256 columns) and 64 frames'
-// deltas. Targets mode holds every target's double deltas, their floats and
+// 1 KiB a frame per retargeted primitive (counted as 2 KiB); with a basis
+// (the default beyond kBasisFrames frames) a few frames x basis-size matrices
+// (counted as 256 columns) and 64 frames' deltas. Targets mode holds every target's double deltas, their floats and
 // the buffer. On disk: the spilled frames' doubles, and with one target per
 // frame the scratch buffer and the file it is copied into.
 void check_frame_budget(const RetargetSettings& s, const Side& src, const Side& tgt, double budget) {

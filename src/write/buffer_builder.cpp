@@ -114,6 +114,12 @@ int BufferBuilder::push_accessor(tinygltf::Accessor&& a) {
   }
   // the keys tinygltf writes for an accessor (sorted, as the rest of the
   // document is dumped): bounds of integer accessors as integers
+  const char* type = a.type == TINYGLTF_TYPE_SCALAR ? "SCALAR"
+                     : a.type == TINYGLTF_TYPE_VEC2 ? "VEC2"
+                     : a.type == TINYGLTF_TYPE_VEC3 ? "VEC3"
+                     : a.type == TINYGLTF_TYPE_VEC4 ? "VEC4"
+                                                    : nullptr;
+  if (!type) throw std::logic_error("BufferBuilder: a deferred accessor of a matrix type");
   nlohmann::json j;
   if (a.bufferView >= 0) j["bufferView"] = a.bufferView;
   if (a.byteOffset != 0) j["byteOffset"] = a.byteOffset;
@@ -128,11 +134,7 @@ int BufferBuilder::push_accessor(tinygltf::Accessor&& a) {
     j[key] = std::move(arr);
   }
   if (a.normalized) j["normalized"] = true;
-  j["type"] = a.type == TINYGLTF_TYPE_SCALAR ? "SCALAR" : a.type == TINYGLTF_TYPE_VEC2 ? "VEC2"
-              : a.type == TINYGLTF_TYPE_VEC3 ? "VEC3" : "VEC4";
-  if (a.type != TINYGLTF_TYPE_SCALAR && a.type != TINYGLTF_TYPE_VEC2 && a.type != TINYGLTF_TYPE_VEC3 &&
-      a.type != TINYGLTF_TYPE_VEC4)
-    throw std::logic_error("BufferBuilder: a deferred accessor of a matrix type");
+  j["type"] = type;
   if (a.sparse.isSparse)
     j["sparse"] = {{"count", a.sparse.count},
                    {"indices", {{"bufferView", a.sparse.indices.bufferView},

@@ -3,14 +3,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <functional>
 #include <optional>
 #include <set>
 #include <sstream>
 
 #include <Eigen/QR>
-#include <nlohmann/json.hpp>
 #include <Eigen/SVD>
+#include <nlohmann/json.hpp>
 
 #include "dtx/error.h"
 #include "dtx/parallel.h"
@@ -386,9 +385,6 @@ void place_instances(GltfBuild& b) {
 
 namespace {
 
-// The morph deltas of one posed shape: positions in each instance's stored
-// space, normals and tangents rotated with the surface (rotator: null
-// without normals).
 // The position delta of vertex v (SceneMesh vertex g) of placement p in its
 // stored space; zero where the world delta is within the zero tolerance.
 Eigen::RowVector3d position_delta(const GltfBuild& b, const Placed& p, int v, Index g, const Points& shape) {
@@ -397,6 +393,9 @@ Eigen::RowVector3d position_delta(const GltfBuild& b, const Placed& p, int v, In
   return (p.inv(v) * world.transpose()).transpose();
 }
 
+// The morph deltas of one posed shape: positions in each instance's stored
+// space, normals and tangents rotated with the surface (rotator: null
+// without normals).
 TargetDeltas deltas_of(const GltfBuild& b, const NormalRotator* rotator, const Points& shape) {
   const auto& sm = b.sm;
   const Index V = b.V;
@@ -820,17 +819,18 @@ void quantization_scales(GltfBuild& b) {
   auto& out_meshes = b.out_meshes;
   const bool quantize = opt.quantize;
   if (!quantize) return;
-  std::map<int, double> largest;  // output mesh -> largest stored position delta component
-  auto visit = [&](const std::function<double(const Instance&, int)>& delta_max) {
-    for (auto& [om, info] : out_meshes)
-      for (int i : info.instances) largest[om] = std::max(largest[om], delta_max(sm.instances[std::size_t(i)], i));
-  };
-  if (!b.stream_targets) {
-    for (const TargetDeltas& d : deltas)
-      visit([&](const Instance& inst, int) {
-        return d.position.middleRows(inst.first_vertex, inst.vertex_count).cwiseAbs().maxCoeff();
-      });
-  } else {
+  for (auto& [om, info] : out_meshes) {
+    double s = 0;  // the largest stored position delta component of the mesh's instances
+    if (!b.stream_targets) {
+      for (const TargetDeltas& d : deltas)
+        for (int i : info.instances) {
+          const Instance& inst = sm.instances[std::size_t(i)];
+          s = std::max(s, d.position.middleRows(inst.first_vertex, inst.vertex_count).cwiseAbs().maxCoeff());
+        }
+    }
+    info.scale = s;
+  }
+  if (b.stream_targets) {
     // the positions alone, a block of frames at a time: a pass before the
     // targets are written (they are stored divided by the scale)
     std::vector<Points> block;
@@ -839,17 +839,17 @@ void quantization_scales(GltfBuild& b) {
       block.resize(std::min(kWriteBlock, std::size_t(b.F) - at));
       read_frames(b, at, block);
       for (const Points& shape : block)
-        visit([&](const Instance& inst, int i) {
-          double m = 0;
-          for (int v = 0; v < inst.vertex_count; ++v)
-            m = std::max(m, position_delta(b, b.placed[std::size_t(i)], v, inst.first_vertex + v, shape)
-                                .cwiseAbs()
-                                .maxCoeff());
-          return m;
-        });
+        for (auto& [om, info] : out_meshes)
+          for (int i : info.instances) {
+            const Instance& inst = sm.instances[std::size_t(i)];
+            for (int v = 0; v < inst.vertex_count; ++v)
+              info.scale = std::max(info.scale, position_delta(b, b.placed[std::size_t(i)], v, inst.first_vertex + v,
+                                                               shape).cwiseAbs().maxCoeff());
+          }
     }
   }
-  for (auto& [om, info] : out_meshes) info.scale = largest[om] > 0 ? largest[om] : 1.0;
+  for (auto& [om, info] : out_meshes)
+    if (!(info.scale > 0)) info.scale = 1.0;
 }
 
 void place_quantized_meshes(GltfBuild& b) {

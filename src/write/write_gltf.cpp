@@ -34,10 +34,16 @@ using Eigen::Index;
 struct Built {
   tinygltf::Model model;
   WriteStats stats;
-  std::size_t bin_size = 0;                  // buffer 0's length
   const detail::ScratchFile* sink = nullptr;  // buffer 0's bytes, when not in model.buffers[0].data
   DeferredJson deferred;                      // what the JSON gets beyond the model
+  std::size_t bin_size() const { return sink ? sink->size() : model.buffers[0].data.size(); }
 };
+
+// The last check before the file is written (check_finite.h), on the model,
+// its buffer wherever it is, and the deferred accessors.
+void check_finite(const Built& b, const std::string& path) {
+  check_output_finite(b.model, path, b.sink, b.deferred.nonfinite ? &*b.deferred.nonfinite : nullptr);
+}
 
 std::string lower(std::string s) {
   for (char& c : s) c = char(std::tolower((unsigned char)c));
@@ -65,8 +71,7 @@ Built build(const Asset& input, const SceneMesh& sm, const OutputContent& conten
   write_targets(b);
   finish_document(b);
   if (b.frames_mode && opt.max_error > 0) b.stats.bytes_saved = basis_bytes_saved(b);
-  const std::size_t size = sink ? sink->size() : b.out.buffers[0].data.size();  // finish_document moved bb's bytes there
-  return Built{std::move(b.out), b.stats, size, sink, std::move(b.deferred)};
+  return Built{std::move(b.out), b.stats, sink, std::move(b.deferred)};
 }
 
 
@@ -96,9 +101,8 @@ std::string fill_placeholders(const std::string& text, const std::map<std::strin
   std::size_t at = 0;
   for (std::size_t hit; (hit = text.find(kPlaceholderText, at)) != std::string::npos;) {
     const std::size_t name_at = hit + kPlaceholderText.size(), end = text.find('"', name_at);
-    const auto list = lists.find(text.substr(name_at, end - name_at));
-    if (end == std::string::npos || list == lists.end())
-      throw std::logic_error("write_gltf: an unknown placeholder in the document");
+    const auto list = end == std::string::npos ? lists.end() : lists.find(text.substr(name_at, end - name_at));
+    if (list == lists.end()) throw std::logic_error("write_gltf: an unknown placeholder in the document");
     out.append(text, at, hit - at);
     // pretty mode: the placeholder's line up to it, its indentation
     std::string indent(1, '\n');
@@ -190,7 +194,7 @@ void write_bin(std::ostream& out, const Built& b) {
 // then the BIN chunk (buffer 0) padded with zeros.
 std::size_t write_glb(std::ostream& out, const std::string& json, const Built& b) {
   auto pad = [](std::size_t n) { return (4 - n % 4) % 4; };
-  const std::size_t bin = b.bin_size;
+  const std::size_t bin = b.bin_size();
   const std::size_t json_len = json.size() + pad(json.size()), bin_len = bin + pad(bin);
   const std::size_t total = 12 + 8 + json_len + (bin == 0 ? 0 : 8 + bin_len);
   if (total > 0xFFFFFFFFull)
@@ -232,20 +236,17 @@ void write_file(const std::string& path, Fill&& fill) {
 std::string gltf_bytes(const Asset& target, const SceneMesh& target_mesh, const OutputContent& content,
                        const WriteOptions& options, bool binary, Diagnostics& diag, WriteStats* stats) {
   Built b = build(target, target_mesh, content, options, diag, true);
-  check_output_finite(b.model, target.path.empty() ? std::string("gltf_bytes") : target.path, nullptr,
-                      b.deferred.nonfinite ? &*b.deferred.nonfinite : nullptr);
+  check_finite(b, target.path.empty() ? std::string("gltf_bytes") : target.path);
   std::string bytes;
   if (binary) {
     std::ostringstream ss;
-    write_glb(ss, document_json(b.model, b.deferred, b.bin_size, "", false), b);
+    write_glb(ss, document_json(b.model, b.deferred, b.bin_size(), "", false), b);
     bytes = ss.str();
   } else {
     // one self-contained document: the buffer as a data URI
     const auto& data = b.model.buffers[0].data;
-    bytes = document_json(b.model, b.deferred, b.bin_size,
-                          "data:application/octet-stream;base64," +
-                              gltf_base64(data.data(), data.size()),
-                          true);
+    bytes = document_json(b.model, b.deferred, b.bin_size(),
+                          "data:application/octet-stream;base64," + gltf_base64(data.data(), data.size()), true);
   }
   b.stats.bytes = bytes.size();
   if (stats) *stats = b.stats;
@@ -273,17 +274,17 @@ WriteStats write_gltf(const std::string& path, const Asset& target, const SceneM
   if (folder.empty()) folder = ".";
   detail::ScratchFile sink(folder, "the temporary file of " + path + "'s binary buffer");
   Built b = build(target, target_mesh, content, options, diag, true, &sink);
-  check_output_finite(b.model, path, &sink, b.deferred.nonfinite ? &*b.deferred.nonfinite : nullptr);
+  check_finite(b, path);
   if (binary) {
-    const std::string json = document_json(b.model, b.deferred, b.bin_size, "", false);
+    const std::string json = document_json(b.model, b.deferred, b.bin_size(), "", false);
     write_file(file.temp_path(), [&](std::ostream& out) { b.stats.bytes = write_glb(out, json, b); });
     file.commit();
   } else {
-    const std::string json = document_json(b.model, b.deferred, b.bin_size, percent_encode(bin_name), true);
+    const std::string json = document_json(b.model, b.deferred, b.bin_size(), percent_encode(bin_name), true);
     write_file(bin->temp_path(), [&](std::ostream& out) { write_bin(out, b); });
     write_file(file.temp_path(), [&](std::ostream& out) { out << json; });
     commit_together({&*bin, &file});  // a failed .gltf puts the previous .bin back
-    b.stats.bytes = json.size() + b.bin_size;
+    b.stats.bytes = json.size() + b.bin_size();
   }
   return b.stats;
 }
